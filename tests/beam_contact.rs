@@ -114,3 +114,72 @@ fn contact_dictionary_builds_a_contact_model_and_names_bad_entries() {
     let e = case(&CASE.replace("penalty     1e6;", "penalty 1e6; beams (a c);")).unwrap_err();
     assert!(e.contains("unknown beam 'c'"), "{e}");
 }
+
+/// Beam `b` crosses over beam `a` at x = 1 + s, where `a` ends (a free
+/// end) for s > 0: the contact point leaves the pair's parameter range and
+/// becomes an end point contact, with a gap continuous across s = 0.
+fn end_crossing(s: f64, z: f64) -> Vec<fbi::beam::contact::ContactPoint> {
+    let text = format!(
+        r#"
+beams
+{{
+    a
+    {{
+        element     TF;
+        geometry    {{ type line; start (0 0 0); end (1 0 0); elements 4; }}
+        material    {{ E 1e7; rho 1; }}
+        section     {{ radius 0.01; }}
+        dirichlet   ( {{ node start; dofs (clamp); }} );
+    }}
+    b
+    {{
+        element     TF;
+        geometry    {{ type line; start ({x} -0.5 {z}); end ({x} 0.5 {z}); elements 3; }}
+        material    {{ E 1e7; rho 1; }}
+        section     {{ radius 0.01; }}
+        dirichlet   ( {{ node start; dofs (clamp); }} );
+    }}
+}}
+analysis {{ type static; steps 1; }}
+contact {{ penalty 1e4; }}
+"#,
+        x = 1.0 + s
+    );
+    let m = case(&text).unwrap();
+    let sys = &m.system;
+    sys.contact.as_ref().unwrap().points(sys, sys.state())
+}
+
+#[test]
+fn a_crossing_that_slides_off_a_free_end_becomes_an_end_point_contact() {
+    let z = 0.015;
+    // Inside the range: an ordinary crossing, gap z - 2 R.
+    let inside = end_crossing(-0.003, z);
+    assert_eq!(inside.len(), 1, "{inside:?}");
+    assert!(
+        (inside[0].gap - (z - 0.02)).abs() < 1e-12,
+        "{:?}",
+        inside[0]
+    );
+    // Beyond the end: the end point (1, 0, 0) against b's centreline.
+    for s in [0.003, 0.01] {
+        let beyond = end_crossing(s, z);
+        assert_eq!(beyond.len(), 1, "s {s}: {beyond:?}");
+        let expect = (s * s + z * z).sqrt() - 0.02;
+        assert!(
+            (beyond[0].gap - expect).abs() < 1e-12,
+            "s {s}: {} vs {expect}",
+            beyond[0].gap
+        );
+    }
+    // Continuous across the end.
+    let (l, r) = (end_crossing(-1e-7, z), end_crossing(1e-7, z));
+    assert!(
+        (l[0].gap - r[0].gap).abs() < 1e-9,
+        "{:?} vs {:?}",
+        l[0],
+        r[0]
+    );
+    // Far enough beyond, no contact.
+    assert!(end_crossing(0.02, z).is_empty());
+}

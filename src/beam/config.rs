@@ -312,6 +312,12 @@ pub struct NewtonConfig {
     pub max_iterations: usize,
     pub residual_tol: f64,
     pub increment_tol: f64,
+    /// Halvings of one Newton update when the residual norm did not
+    /// decrease (backtracking line search); 0 switches it off. Default: 8
+    /// with `contact` (penalty contact switching on and off between
+    /// iterations otherwise cycles), else 0 (the residual norm of a large
+    /// deflection grows on the way to convergence).
+    pub line_search_cuts: Option<usize>,
 }
 
 impl Default for NewtonConfig {
@@ -321,6 +327,7 @@ impl Default for NewtonConfig {
             max_iterations: n.max_iterations,
             residual_tol: n.residual_tol,
             increment_tol: n.increment_tol,
+            line_search_cuts: None,
         }
     }
 }
@@ -807,6 +814,10 @@ impl BeamModel {
             max_iterations: cfg.newton.max_iterations,
             residual_tol: cfg.newton.residual_tol,
             increment_tol: cfg.newton.increment_tol,
+            max_line_search_cuts: cfg
+                .newton
+                .line_search_cuts
+                .unwrap_or(if cfg.contact.is_some() { 8 } else { 0 }),
             ..NewtonParams::default()
         };
         let default_fn = || match analysis {

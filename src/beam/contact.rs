@@ -19,10 +19,15 @@
 //! Gauss point xi_g of the slave element (the one of the lower body) is
 //! projected onto the master centreline (d . r2'(eta) = 0, xi fixed), and
 //! the energy is eps_l / 2 sum_g w_g |r1'_0(xi_g)| <-g_g>^2 (eps_l per unit
-//! length; a Gauss point keeps only its closest master element). Not
-//! handled: a beam end touching another beam's side with point-to-point
-//! (closest point outside both ranges), self-contact, and a blend of the
-//! two formulations by angle (each scene picks one).
+//! length; a Gauss point keeps only its closest master element).
+//!
+//! A free beam end touching another beam's side (the closest points lie
+//! beyond the end, so no pair owns them) is an end point contact in
+//! point-to-point mode: the end point (xi = +-1 fixed) is projected onto
+//! the other element, like a Gauss point with weight one. It takes over
+//! continuously when a crossing slides off an end, so a fibre can leave a
+//! post's tip. Not handled: self-contact, and a blend of the two
+//! formulations by angle (each scene picks one).
 
 // `!(x > 0.0)` on purpose: NaN must take the rejecting branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -432,15 +437,86 @@ impl BeamContact {
         best.into_values().collect()
     }
 
+    /// Per system beam: whether its start and end are free ends, i.e. not
+    /// shared with another beam of the same body (a polyline's inner
+    /// corners are not ends).
+    fn free_ends(&self, sys: &BeamSystem) -> Vec<[bool; 2]> {
+        let ends = |b: usize| {
+            let r = &sys.beams[b].elements;
+            [
+                sys.elements[r.start].reference().d1,
+                sys.elements[r.end - 1].reference().d2,
+            ]
+        };
+        (0..sys.beams.len())
+            .map(|b| {
+                let [p0, p1] = ends(b);
+                let tol = 1e-9 * (p1 - p0).norm().max(f64::MIN_POSITIVE);
+                let shared = |p: Vector3<f64>| {
+                    (0..sys.beams.len()).any(|o| {
+                        o != b
+                            && self.body[o].is_some()
+                            && self.body[o] == self.body[b]
+                            && ends(o).iter().any(|q| (q - p).norm() <= tol)
+                    })
+                };
+                [!shared(p0), !shared(p1)]
+            })
+            .collect()
+    }
+
+    /// The deepest end point contact of the pair: a free end of either
+    /// element projected onto the other.
+    fn end_terms(
+        &self,
+        sys: &BeamSystem,
+        free: &[[bool; 2]],
+        (e1, h1): (usize, &HermiteElement),
+        (e2, h2): (usize, &HermiteElement),
+        radii: f64,
+    ) -> Option<PairTerms> {
+        let ends = |e: usize| {
+            let b = sys.elements[e].beam;
+            let r = &sys.beams[b].elements;
+            let mut xs = Vec::new();
+            if e == r.start && free[b][0] {
+                xs.push(-1.0);
+            }
+            if e == r.end - 1 && free[b][1] {
+                xs.push(1.0);
+            }
+            xs
+        };
+        let eps = self.params.penalty;
+        let mut best: Option<PairTerms> = None;
+        let mut keep = |t: Option<PairTerms>| {
+            if let Some(t) = t {
+                if best.as_ref().is_none_or(|b| t.point.gap < b.point.gap) {
+                    best = Some(t);
+                }
+            }
+        };
+        for xi in ends(e1) {
+            keep(gauss_point_terms(h1, h2, xi, 1.0, radii, eps, [e1, e2]));
+        }
+        for eta in ends(e2) {
+            keep(gauss_point_terms(h2, h1, eta, 1.0, radii, eps, [e2, e1]));
+        }
+        best
+    }
+
     /// Point-to-point: a point on a node is counted once.
     fn evaluate_point_to_point(&self, sys: &BeamSystem, st: &BeamState) -> Vec<PairTerms> {
         let beam_of = |e: usize| sys.elements[e].beam;
+        let free = self.free_ends(sys);
         let mut out: Vec<PairTerms> = Vec::new();
         for [e1, e2] in self.candidates(sys, st) {
             let (b1, b2) = (beam_of(e1), beam_of(e2));
             let radii = self.radius[b1] + self.radius[b2];
             let (h1, h2) = (sys.element_hermite(e1, st), sys.element_hermite(e2, st));
-            let Some(t) = pair_terms(&h1, &h2, radii, self.params.penalty, [e1, e2]) else {
+            let Some(t) = pair_terms(&h1, &h2, radii, self.params.penalty, [e1, e2])
+                .or_else(|| self.end_terms(sys, &free, (e1, &h1), (e2, &h2), radii))
+            else {
                 continue;
             };
             let tol = 1e-7 * radii;
@@ -448,8 +524,8 @@ impl BeamContact {
                 let bodies = |e: usize| self.body[beam_of(e)];
                 let close =
                     |a: [f64; 3], b: [f64; 3]| (Vector3::from(a) - Vector3::from(b)).norm() <= tol;
-                bodies(p.point.elements[0]) == bodies(e1)
-                    && bodies(p.point.elements[1]) == bodies(e2)
+                bodies(p.point.elements[0]) == bodies(t.point.elements[0])
+                    && bodies(p.point.elements[1]) == bodies(t.point.elements[1])
                     && close(p.point.r1, t.point.r1)
                     && close(p.point.r2, t.point.r2)
             };

@@ -238,6 +238,9 @@ pub struct NewtonParams {
     pub increment_tol: f64,
     /// Static analysis: how often a failed load step may be halved (default 8).
     pub max_halvings: usize,
+    /// How often one Newton update may be halved because the residual
+    /// norm did not decrease (backtracking; default 0: off).
+    pub max_line_search_cuts: usize,
 }
 
 impl Default for NewtonParams {
@@ -247,6 +250,7 @@ impl Default for NewtonParams {
             residual_tol: 1e-10,
             increment_tol: 1e-12,
             max_halvings: 8,
+            max_line_search_cuts: 0,
         }
     }
 }
@@ -350,6 +354,8 @@ pub struct StepReport {
     pub residuals: Vec<f64>,
     /// Max norm of each Newton increment (translations / model size, rotations in rad).
     pub increments: Vec<f64>,
+    /// Halvings of Newton updates by the line search.
+    pub line_search_cuts: usize,
 }
 
 /// Residual and tangent of the whole system.
@@ -1211,6 +1217,10 @@ impl BeamSystem {
         };
         let mut r0 = None;
         let mut ext = External::zeros(self.n_dofs());
+        // The state before the last update, that update, its residual norm
+        // and the step length taken: a residual that grew halves the step.
+        let mut last: Option<(BeamState, Vec<f64>, f64, f64)> = None;
+        let mut cuts = 0;
         for it in 0..=self.newton.max_iterations {
             ext.force.iter_mut().for_each(|v| *v = 0.0);
             ext.d_force_d_x.clear();
@@ -1228,6 +1238,23 @@ impl BeamSystem {
             hook(self, &st, &mut ext);
             let asm = self.assemble(&st, t, dynamic.map(|h| (prev, h)), Some(&ext));
             let rn = self.free_norm(&asm.residual);
+            if let Some((base, delta, rb, alpha)) = &last {
+                // Backtracking on the residual norm: penalty contact
+                // switching on and off between iterations otherwise cycles.
+                if !(rn < *rb)
+                    && cuts < self.newton.max_line_search_cuts
+                    && it < self.newton.max_iterations
+                {
+                    let alpha = alpha * 0.5;
+                    let mut trial = base.clone();
+                    self.update(&mut trial, delta, alpha);
+                    st = trial;
+                    report.line_search_cuts += 1;
+                    cuts += 1;
+                    last = Some((base.clone(), delta.clone(), *rb, alpha));
+                    continue;
+                }
+            }
             if !rn.is_finite() {
                 return Err(BeamError::NotConverged {
                     time: t,
@@ -1246,28 +1273,15 @@ impl BeamSystem {
                 break;
             }
             let delta = self.solve(&asm)?;
-            let mut dmax: f64 = 0.0;
-            for (i, d) in delta.iter().enumerate() {
-                if self.dof_kind[i] == DofKind::Translation {
-                    st.x[i] += d;
-                    dmax = dmax.max(d.abs() / self.size);
-                }
-            }
-            let mut spins: std::collections::BTreeMap<usize, [f64; 3]> = Default::default();
-            for (i, d) in delta.iter().enumerate() {
-                if let DofKind::Rotation { slot, comp } = self.dof_kind[i] {
-                    spins.entry(slot).or_insert([0.0; 3])[comp] = *d;
-                    dmax = dmax.max(d.abs());
-                }
-            }
-            for (slot, w) in spins {
-                st.rot[slot] = rot::qnormalize(rot::qmul(rot::qexp(w), st.rot[slot]));
-            }
+            let base = st.clone();
+            let dmax = self.update(&mut st, &delta, 1.0);
             report.increments.push(dmax);
             if dmax <= self.newton.increment_tol {
                 report.iterations = it + 1;
                 return Ok(st);
             }
+            cuts = 0;
+            last = Some((base, delta, rn, 1.0));
         }
         Err(BeamError::NotConverged {
             time: t,
@@ -1275,6 +1289,31 @@ impl BeamSystem {
             residual: *report.residuals.last().unwrap_or(&f64::NAN),
             history: report.residuals.clone(),
         })
+    }
+
+    /// Adds `alpha` times the Newton increment to `st` (rotations by the
+    /// exponential map); returns the max increment (translations / model
+    /// size, rotations in rad).
+    fn update(&self, st: &mut BeamState, delta: &[f64], alpha: f64) -> f64 {
+        let mut dmax: f64 = 0.0;
+        let mut spins: std::collections::BTreeMap<usize, [f64; 3]> = Default::default();
+        for (i, d) in delta.iter().enumerate() {
+            let d = alpha * d;
+            match self.dof_kind[i] {
+                DofKind::Translation => {
+                    st.x[i] += d;
+                    dmax = dmax.max(d.abs() / self.size);
+                }
+                DofKind::Rotation { slot, comp } => {
+                    spins.entry(slot).or_insert([0.0; 3])[comp] = d;
+                    dmax = dmax.max(d.abs());
+                }
+            }
+        }
+        for (slot, w) in spins {
+            st.rot[slot] = rot::qnormalize(rot::qmul(rot::qexp(w), st.rot[slot]));
+        }
+        dmax
     }
 
     /// Solves K_ff delta_f = -R_f (prescribed entries of delta are zero).
@@ -1330,6 +1369,7 @@ impl BeamSystem {
                     reports.iterations += rep.iterations;
                     reports.residuals = rep.residuals;
                     reports.increments = rep.increments;
+                    reports.line_search_cuts += rep.line_search_cuts;
                     st.step = cur.step;
                     self.reset_gp_states(&mut st);
                     cur = st;
@@ -1712,7 +1752,10 @@ mod tests {
         }
         let (a, b) = (sys.state(), kin.state());
         for (x, y) in [(&a.x, &b.x), (&a.v, &b.v), (&a.a, &b.a)] {
-            assert!(x.iter().zip(y).all(|(p, q)| (p - q).abs() <= 1e-14 * (1.0 + p.abs())));
+            assert!(x
+                .iter()
+                .zip(y)
+                .all(|(p, q)| (p - q).abs() <= 1e-14 * (1.0 + p.abs())));
         }
         assert_eq!(a.step, b.step);
         let t: f64 = sys.state().time;
