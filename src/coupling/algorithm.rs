@@ -24,11 +24,18 @@
 //! independent of eps. The force acts at t_{n+1} or, with
 //! [`BeamForceWeighting::GenAlpha`], as (1 - alpha_f) f^{n+1} + alpha_f f^n.
 //!
-//! Two-way coupling would iterate both halves in one step (a
-//! Dirichlet–Neumann loop: the fluid with the beams' velocities as in
-//! beamToFluid, the beams with the fluid's force as in fluidToBeam, relaxed
-//! on the beam velocity); it belongs in [`OneWayCoupling::step`]'s match as a
-//! third arm reusing both stages.
+//! **twoWay** (both directions in one step): a partitioned loop over both
+//! halves. With the fluid part of the beam force F_k (F_0 from the fluid
+//! at t_n): the beams step with F_k as in fluidToBeam; the geometry follows
+//! them; the fluid steps again from t_n with the beams' new velocities as
+//! in beamToFluid; F~ = eps K_BF u_f^{n+1}; stop when |F~ - F_k| <=
+//! tolerance |F~|, else relax F with Aitken. At the fixed point both halves
+//! hold at once: the fluid felt the beams' velocity, the beams the fluid's
+//! force, with the same penalty matrices (action equals reaction). Each
+//! iteration costs one fluid and one beam solve. The gain of the loop is
+//! about eps K_BB / (eps K_BB + rho_b A / dt) times the share of the
+//! penalty in the fluid's local balance: below one, close to one for light
+//! beams, where Aitken matters.
 
 use std::time::Instant;
 
@@ -36,8 +43,9 @@ use nalgebra::Vector3;
 use thiserror::Error;
 
 use super::aitken::Aitken;
-use super::config::{Algorithm, BeamForceWeighting, CouplingConfig};
+use super::config::{Acceleration, Algorithm, BeamForceWeighting, CouplingConfig};
 use super::coupler::{ConstraintNorms, Coupler, CouplingError, GeometryStats};
+use super::quasi_newton::InterfaceQuasiNewton;
 use crate::beam::config::{Analysis, BeamModel};
 use crate::beam::system::ExternalHook;
 use crate::beam::{BeamError, BeamState, BeamSystem, External, StepReport};
@@ -139,6 +147,43 @@ pub fn advance_beams(
     }
 }
 
+/// The fixed-point acceleration (quasi-Newton keeps columns across steps).
+#[derive(Clone, Debug)]
+enum Accelerator {
+    Aitken(Aitken),
+    QuasiNewton(InterfaceQuasiNewton),
+}
+
+impl Accelerator {
+    fn new(config: &CouplingConfig) -> Self {
+        match config.acceleration() {
+            Acceleration::Aitken => {
+                Accelerator::Aitken(Aitken::new(config.relaxation, config.aitken))
+            }
+            Acceleration::IqnIls => Accelerator::QuasiNewton(InterfaceQuasiNewton::new(
+                config.relaxation,
+                config.reuse_steps,
+            )),
+        }
+    }
+
+    /// Prepares the loop of a new step.
+    fn start_step(&mut self, config: &CouplingConfig) {
+        match self {
+            Accelerator::Aitken(a) => *a = Aitken::new(config.relaxation, config.aitken),
+            Accelerator::QuasiNewton(q) => q.next_step(),
+        }
+    }
+
+    /// x_{k+1} from x_k and r_k = H(x_k) - x_k.
+    fn relax(&mut self, x: &mut [f64], r: &[f64]) {
+        match self {
+            Accelerator::Aitken(a) => a.relax(x, r),
+            Accelerator::QuasiNewton(q) => q.update(x, r),
+        }
+    }
+}
+
 /// The state a one-way coupling carries from step to step.
 #[derive(Clone, Debug)]
 pub struct OneWayCoupling {
@@ -147,6 +192,8 @@ pub struct OneWayCoupling {
     fluid_old: Option<Vec<Vector3<f64>>>,
     /// The force on the beams at t_n, scalar DoFs (fluidToBeam).
     beam_old: Option<Vec<f64>>,
+    /// The fixed point's acceleration, kept across steps.
+    accelerator: Option<Accelerator>,
 }
 
 impl OneWayCoupling {
@@ -155,6 +202,7 @@ impl OneWayCoupling {
             config,
             fluid_old: None,
             beam_old: None,
+            accelerator: None,
         }
     }
 
@@ -178,6 +226,7 @@ impl OneWayCoupling {
         let out = match self.config.algorithm {
             Algorithm::BeamToFluid => self.beam_to_fluid(fluid, beams, coupler, bins, dt),
             Algorithm::FluidToBeam => self.fluid_to_beam(fluid, beams, coupler, bins, dt),
+            Algorithm::TwoWay => self.two_way(fluid, beams, coupler, bins, dt),
         };
         if out.is_err() {
             beams.system.set_state(saved);
@@ -273,6 +322,130 @@ impl OneWayCoupling {
         out
     }
 
+    /// The weight of f^{n+1} in the force on the beams; f^n gets 1 - w.
+    fn force_weight(&self, beams: &BeamModel) -> f64 {
+        match (self.config.beam_force_weighting, beams.analysis) {
+            (BeamForceWeighting::GenAlpha, Analysis::Dynamic { .. }) => {
+                1.0 - beams.system.gen_alpha.alpha_f
+            }
+            _ => 1.0,
+        }
+    }
+
+    /// One beam solve from `saved` with the fluid force `w force + old` and
+    /// the implicit penalty damping -w eps K_BB v_b.
+    fn beam_solve(
+        beams: &mut BeamModel,
+        coupler: &Coupler,
+        saved: &BeamState,
+        (force, old, w): (&[f64], &[f64], f64),
+        dt: f64,
+    ) -> Result<StepReport, StepError> {
+        beams.system.set_state(saved.clone());
+        let damping = coupler.beam_damping(w);
+        let applied: Vec<f64> = force.iter().zip(old).map(|(f, o)| w * f + o).collect();
+        let mut hook = |_: &BeamSystem, st: &BeamState, ext: &mut External| {
+            for (e, a) in ext.force.iter_mut().zip(&applied) {
+                *e += a;
+            }
+            for &(i, j, v) in &damping {
+                ext.force[i] -= v * st.v[j];
+            }
+            ext.d_force_d_v
+                .extend(damping.iter().map(|&(i, j, v)| (i, j, -v)));
+        };
+        let br = advance_beams(beams, dt, &mut hook)?;
+        let state = beams.system.state();
+        if !state.x.iter().chain(&state.v).all(|x| x.is_finite()) {
+            return Err(StepError::NonFinite { what: "beam state" });
+        }
+        Ok(br)
+    }
+
+    fn two_way(
+        &mut self,
+        fluid: &mut FluidSolver,
+        beams: &mut BeamModel,
+        coupler: &mut Coupler,
+        bins: &CellBins,
+        dt: f64,
+    ) -> Result<CouplingStepReport, StepError> {
+        let mut rep = CouplingStepReport::default();
+        let n = beams.system.n_dofs();
+        let n_nodes = fluid.mesh().n_points();
+        let saved = beams.system.state().clone();
+        let saved_fluid = fluid.state().clone();
+        rep.geometry
+            .add(&coupler.update(fluid.mesh(), bins, &beams.system, &saved)?);
+        let mut uf = fluid.velocities();
+        if self.fluid_old.is_none() {
+            let vb = coupler.to_vectors(&saved.v);
+            self.fluid_old = Some(coupler.matrices().fluid_residual(&uf, &vb));
+        }
+        if self.beam_old.is_none() {
+            self.beam_old = Some(coupler.beam_force(&uf, &saved.v));
+        }
+        let w = self.force_weight(beams);
+        let old: Vec<f64> = self
+            .beam_old
+            .as_ref()
+            .map_or(vec![0.0; n], |f| f.iter().map(|x| (1.0 - w) * x).collect());
+        let g_old = self.fluid_old.clone().unwrap_or_default();
+        let theta = fluid.params().theta;
+        let mut force = coupler.beam_fluid_force(&uf, n);
+        let mut aitken = self
+            .accelerator
+            .take()
+            .unwrap_or_else(|| Accelerator::new(&self.config));
+        aitken.start_step(&self.config);
+        for k in 1..=self.config.max_iterations {
+            let t = Instant::now();
+            let br = Self::beam_solve(beams, coupler, &saved, (&force, &old, w), dt)?;
+            rep.t_beam += t.elapsed().as_secs_f64();
+            rep.beam = Some(br);
+            rep.iterations = k;
+            let state = beams.system.state();
+            rep.geometry
+                .add(&coupler.update(fluid.mesh(), bins, &beams.system, state)?);
+            let vb = coupler.to_vectors(&state.v);
+            fluid.restore(saved_fluid.clone())?;
+            let terms = coupler.fluid_terms(theta, &vb, &g_old, n_nodes);
+            let mut hook = |_: &HookContext, out: &mut CouplingTerms| {
+                out.blocks.extend_from_slice(&terms.blocks);
+                out.forces.extend_from_slice(&terms.forces);
+            };
+            let t = Instant::now();
+            rep.fluid = Some(fluid.step_with(dt, &mut hook)?);
+            rep.t_fluid += t.elapsed().as_secs_f64();
+            uf = fluid.velocities();
+            let new = coupler.beam_fluid_force(&uf, n);
+            let r: Vec<f64> = new.iter().zip(&force).map(|(a, b)| a - b).collect();
+            let rn = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let scale = new.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let rel = if scale > 0.0 { rn / scale } else { rn };
+            rep.residuals.push(rel);
+            if !rel.is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "penalty force",
+                });
+            }
+            if rel <= self.config.tolerance {
+                rep.converged = true;
+                break;
+            }
+            if k < self.config.max_iterations {
+                aitken.relax(&mut force, &r);
+            }
+        }
+        self.accelerator = Some(aitken);
+        let state = beams.system.state();
+        let vb = coupler.to_vectors(&state.v);
+        self.fluid_old = Some(coupler.matrices().fluid_residual(&uf, &vb));
+        self.beam_old = Some(coupler.beam_force(&uf, &state.v));
+        rep.constraint = coupler.constraint(&uf, &vb);
+        Ok(rep)
+    }
+
     fn fluid_to_beam<F: DrivingFlow + ?Sized>(
         &mut self,
         fluid: &mut F,
@@ -294,42 +467,24 @@ impl OneWayCoupling {
         rep.fluid = fluid.advance_flow(dt)?;
         rep.t_fluid = t.elapsed().as_secs_f64();
         let uf = fluid.nodal_velocities();
-        // The weight of f^{n+1}; f^n gets 1 - w.
-        let w = match (self.config.beam_force_weighting, beams.analysis) {
-            (BeamForceWeighting::GenAlpha, Analysis::Dynamic { .. }) => {
-                1.0 - beams.system.gen_alpha.alpha_f
-            }
-            _ => 1.0,
-        };
+        let w = self.force_weight(beams);
         let old: Vec<f64> = self
             .beam_old
             .as_ref()
             .map_or(vec![0.0; n], |f| f.iter().map(|x| (1.0 - w) * x).collect());
         let mut force = coupler.beam_fluid_force(&uf, n);
-        let mut aitken = Aitken::new(self.config.relaxation, self.config.aitken);
+        let mut aitken = self
+            .accelerator
+            .take()
+            .unwrap_or_else(|| Accelerator::new(&self.config));
+        aitken.start_step(&self.config);
         for k in 1..=self.config.max_iterations {
-            beams.system.set_state(saved.clone());
-            let damping = coupler.beam_damping(w);
-            let applied: Vec<f64> = force.iter().zip(&old).map(|(f, o)| w * f + o).collect();
-            let mut hook = |_: &BeamSystem, st: &BeamState, ext: &mut External| {
-                for (e, a) in ext.force.iter_mut().zip(&applied) {
-                    *e += a;
-                }
-                for &(i, j, v) in &damping {
-                    ext.force[i] -= v * st.v[j];
-                }
-                ext.d_force_d_v
-                    .extend(damping.iter().map(|&(i, j, v)| (i, j, -v)));
-            };
             let t = Instant::now();
-            let br = advance_beams(beams, dt, &mut hook)?;
+            let br = Self::beam_solve(beams, coupler, &saved, (&force, &old, w), dt)?;
             rep.t_beam += t.elapsed().as_secs_f64();
             rep.beam = Some(br);
             rep.iterations = k;
             let state = beams.system.state();
-            if !state.x.iter().chain(&state.v).all(|x| x.is_finite()) {
-                return Err(StepError::NonFinite { what: "beam state" });
-            }
             rep.geometry
                 .add(&coupler.update(fluid.flow_mesh(), bins, &beams.system, state)?);
             let new = coupler.beam_fluid_force(&uf, n);
@@ -346,6 +501,7 @@ impl OneWayCoupling {
                 aitken.relax(&mut force, &r);
             }
         }
+        self.accelerator = Some(aitken);
         let state = beams.system.state();
         self.beam_old = Some(coupler.beam_force(&uf, &state.v));
         rep.constraint = coupler.constraint(&uf, &coupler.to_vectors(&state.v));

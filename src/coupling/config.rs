@@ -1,18 +1,20 @@
 //! The `coupling` sub-dictionary of `constant/beamProperties`: which
 //! algorithm couples beams and fluid, the penalty and its integration, and
-//! the fixed-point control of the fluid-to-beam algorithm.
+//! the fixed-point control of the fluid-to-beam and two-way algorithms.
 //!
 //! ```text
 //! coupling
 //! {
-//!     algorithm   beamToFluid;    // beamToFluid | fluidToBeam
+//!     algorithm   beamToFluid;    // beamToFluid | fluidToBeam | twoWay
 //!     penalty     1e4;            // eps (N s / m^2 per unit length)
 //!     gaussPoints 6;              // per segment
 //!     beams       (obstacle);     // optional: coupled beams (default all)
-//!     maxIterations 20;           // fluidToBeam fixed point
+//!     maxIterations 20;           // fluidToBeam / twoWay fixed point
 //!     tolerance   1e-8;           // relative change of the beam force
 //!     relaxation  0.5;            // initial Aitken factor
-//!     aitken      on;
+//!     aitken      on;             // Aitken dynamic (else constant) relaxation
+//!     acceleration iqnIls;        // aitken | iqnIls (default: iqnIls for twoWay)
+//!     reuseSteps  0;              // iqnIls: columns kept from earlier steps
 //!     beamForceWeighting endOfStep;   // endOfStep | genAlpha
 //! }
 //! ```
@@ -30,6 +32,10 @@ pub enum Algorithm {
     /// The fluid is solved once per step; the beam gets the penalty force,
     /// iterated to a fixed point in the beam geometry with Aitken relaxation.
     FluidToBeam,
+    /// Both: per step a fixed point over a beam solve with the fluid's force
+    /// and a fluid solve with the beams' velocity, Aitken-relaxed on the
+    /// force. Native fluid only.
+    TwoWay,
 }
 
 /// At which time the penalty force acts on a dynamic beam.
@@ -45,6 +51,18 @@ pub enum BeamForceWeighting {
     /// Chung–Hulbert form (equilibrium at t_{n+1-alpha_f}) used by the
     /// paper's code.
     GenAlpha,
+}
+
+/// How a fixed-point loop is accelerated.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "camelCase")]
+pub enum Acceleration {
+    /// Aitken's dynamic relaxation ([`super::aitken`]; `aitken off`:
+    /// constant `relaxation`). The default of fluidToBeam.
+    Aitken,
+    /// Interface quasi-Newton, IQN-ILS ([`super::quasi_newton`]). The
+    /// default of twoWay, whose loop gain is close to one.
+    IqnIls,
 }
 
 /// Coupling parameters with their defaults.
@@ -66,6 +84,13 @@ pub struct CouplingConfig {
     pub relaxation: f64,
     /// Aitken's dynamic relaxation. Default on.
     pub aitken: bool,
+    /// Fixed-point acceleration; default aitken for fluidToBeam, iqnIls
+    /// for twoWay.
+    pub acceleration: Option<Acceleration>,
+    /// iqnIls: steps whose difference columns start the next step's loop.
+    /// Default 0 (on the stiff obstacle post, 4 took 6-16 iterations per
+    /// step instead of 14-15).
+    pub reuse_steps: usize,
     /// Time weighting of the force on dynamic beams. Default endOfStep.
     pub beam_force_weighting: BeamForceWeighting,
 }
@@ -81,12 +106,22 @@ impl Default for CouplingConfig {
             tolerance: 1e-8,
             relaxation: 0.5,
             aitken: true,
+            acceleration: None,
+            reuse_steps: 0,
             beam_force_weighting: BeamForceWeighting::EndOfStep,
         }
     }
 }
 
 impl CouplingConfig {
+    /// The acceleration in effect (the algorithm's default when not given).
+    pub fn acceleration(&self) -> Acceleration {
+        self.acceleration.unwrap_or(match self.algorithm {
+            Algorithm::TwoWay => Acceleration::IqnIls,
+            _ => Acceleration::Aitken,
+        })
+    }
+
     /// Checks ranges; the message names the entry.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.penalty > 0.0 && self.penalty.is_finite()) {

@@ -5,7 +5,7 @@
 //! [`integration_points`]; physics on top: [`penalty`] (K_FF, K_FB, K_BB),
 //! [`Coupler`] (the matrices of the current beam configuration, rebuilt
 //! only for beams that moved), [`algorithm`] (one coupled time step,
-//! beamToFluid or fluidToBeam), [`aitken`]; [`verify`] holds the penalty
+//! beamToFluid, fluidToBeam or twoWay), [`aitken`], [`quasi_newton`]; [`verify`] holds the penalty
 //! studies. Invariant: per beam element the segments tile the part of
 //! [-1, 1] inside the mesh exactly once.
 
@@ -17,6 +17,7 @@ pub mod coupler;
 pub mod geometry;
 pub mod penalty;
 pub mod project;
+pub mod quasi_newton;
 pub mod search;
 pub mod segment;
 pub mod verify;

@@ -175,7 +175,7 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
             if !opts.progress
                 && scene.coupling.as_ref().is_some_and(|s| {
                     s.algorithm.config().algorithm
-                        == crate::coupling::config::Algorithm::FluidToBeam
+                        != crate::coupling::config::Algorithm::BeamToFluid
                 })
             {
                 eprintln!(
@@ -274,6 +274,7 @@ fn initial_profile(scene: &Scene) -> Profile {
         p.coupling.algorithm = match c.algorithm.config().algorithm {
             crate::coupling::config::Algorithm::BeamToFluid => "beamToFluid",
             crate::coupling::config::Algorithm::FluidToBeam => "fluidToBeam",
+            crate::coupling::config::Algorithm::TwoWay => "twoWay",
         }
         .into();
     }

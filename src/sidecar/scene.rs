@@ -80,6 +80,15 @@ impl BeamScene {
         model.system.state_mut().time = start_time;
         let sys = &model.system;
         let mut coupled = Vec::new();
+        if coupling.algorithm == Algorithm::TwoWay {
+            return Err(SceneError::Config {
+                file,
+                entry: "coupling/algorithm".into(),
+                message: "twoWay needs the native fluid (fbi run CASE): the OpenFOAM path \
+                          couples one way (beamToFluid or fluidToBeam)"
+                    .into(),
+            });
+        }
         for name in &coupling.beams {
             if !props.beams.contains_key(name) {
                 return Err(SceneError::Config {

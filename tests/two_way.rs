@@ -1,0 +1,128 @@
+//! Two-way coupling on the obstacle scene (12 x 4 x 4, short runs).
+//!
+//! 1. A beam whose motion is prescribed feels no force, so twoWay must
+//!    reproduce beamToFluid: the same fluid terms, the same geometry.
+//! 2. A clamped elastic post (E = 1e9, rho = 1) is pushed downstream by the
+//!    flow and pushes back on it: the quasi-Newton fixed point converges
+//!    every step, the tip moves downstream by at most twice the static
+//!    deflection under the whole drag of the rigid obstacle at a tip
+//!    (dynamic overshoot), and the drag approaches the rigid one as the
+//!    post's spring takes the load.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use common::copy_case;
+use fbi::run::{run_case, RunOptions};
+
+fn monitor(case: &Path) -> BTreeMap<String, Vec<f64>> {
+    let text = std::fs::read_to_string(case.join("fbi/native/monitor.csv")).unwrap();
+    let mut lines = text.lines();
+    let names: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let mut cols: BTreeMap<String, Vec<f64>> =
+        names.iter().map(|n| (n.clone(), Vec::new())).collect();
+    for l in lines {
+        for (n, v) in names.iter().zip(l.split(',')) {
+            cols.get_mut(n).unwrap().push(v.parse().unwrap());
+        }
+    }
+    cols
+}
+
+fn edit(path: &Path, from: &str, to: &str) {
+    let s = std::fs::read_to_string(path).unwrap();
+    assert!(s.contains(from), "{}: no '{from}'", path.display());
+    std::fs::write(path, s.replace(from, to)).unwrap();
+}
+
+/// The obstacle on 12 x 4 x 4; `algorithm` and, when `elastic`, a clamped
+/// post instead of the prescribed one.
+fn obstacle(algorithm: &str, elastic: bool) -> (tempfile::TempDir, PathBuf) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
+    let (tmp, c) = copy_case(&src);
+    let size = c.join("system/caseSize");
+    let s = std::fs::read_to_string(&size).unwrap();
+    let line = s
+        .lines()
+        .find(|l| l.starts_with("nx "))
+        .unwrap()
+        .to_string();
+    edit(&size, &line, "nx 12;  ny 4;  nz 4;  beamElements 8;");
+    let props = c.join("constant/beamProperties");
+    edit(
+        &props,
+        "algorithm   beamToFluid;",
+        &format!("algorithm   {algorithm};"),
+    );
+    if elastic {
+        let s = std::fs::read_to_string(&props).unwrap();
+        let rigid = s
+            .lines()
+            .find(|l| l.contains("rigidRotation"))
+            .unwrap()
+            .to_string();
+        edit(
+            &props,
+            &rigid,
+            "        dirichlet   ( { node start; dofs (clamp); } );",
+        );
+    }
+    (tmp, c)
+}
+
+fn run(c: &Path, end: f64) -> BTreeMap<String, Vec<f64>> {
+    let opts = RunOptions {
+        end_time: Some(end),
+        progress: false,
+    };
+    run_case(c, &opts).unwrap();
+    monitor(c)
+}
+
+#[test]
+fn two_way_with_a_prescribed_beam_is_beam_to_fluid() {
+    let (_a, one) = obstacle("beamToFluid", false);
+    let (_b, two) = obstacle("twoWay", false);
+    let (m1, m2) = (run(&one, 0.005), run(&two, 0.005));
+    for col in ["max_u", "violation", "penalty_force_total"] {
+        for (a, b) in m1[col].iter().zip(&m2[col]) {
+            assert!(
+                (a - b).abs() <= 1e-8 * a.abs().max(1e-12),
+                "{col}: {a} vs {b}"
+            );
+        }
+    }
+    assert!(m2["coupling_converged"].iter().all(|&c| c == 1.0));
+}
+
+#[test]
+fn an_elastic_post_converges_every_step_and_bends_downstream() {
+    let (_a, rigid) = obstacle("beamToFluid", false);
+    let (_b, post) = obstacle("twoWay", true);
+    let (r, p) = (run(&rigid, 0.01), run(&post, 0.01));
+    let its = &p["coupling_iterations"];
+    assert!(
+        p["coupling_converged"].iter().all(|&c| c == 1.0) && its.iter().all(|&k| k <= 20.0),
+        "iterations {its:?}"
+    );
+    // Static tip deflection under the rigid obstacle's whole drag at the
+    // tip: F L^3 / (3 E I), E = 1e9, I = pi r^4 / 4 with r = 0.01, L = 0.5.
+    let f = *r["penalty_force_total"].last().unwrap();
+    let ei = 1e9 * std::f64::consts::PI * 1e-8 / 4.0;
+    let bound = f * 0.125 / (3.0 * ei);
+    let dx = p["tip_x"].last().unwrap() - 1.5;
+    assert!(
+        dx > 0.0 && dx < 2.0 * bound,
+        "tip moved {dx:e} (bound {bound:e})"
+    );
+    // The drag grows towards the rigid one while the post's spring loads.
+    let ratio: Vec<f64> = p["penalty_force_total"]
+        .iter()
+        .zip(&r["penalty_force_total"])
+        .map(|(a, b)| a / b)
+        .collect();
+    let (first, last) = (ratio[1], *ratio.last().unwrap());
+    assert!(first < last && last < 1.1, "drag ratio {ratio:?}");
+}
