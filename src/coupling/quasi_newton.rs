@@ -96,6 +96,8 @@ impl InterfaceQuasiNewton {
             }
             return;
         }
+        // At most as many columns as the interface has entries (newest kept).
+        cols.truncate(x.len());
         let rk = DVector::from_column_slice(r);
         loop {
             let v = DMatrix::from_columns(&cols.iter().map(|c| c.0.clone()).collect::<Vec<_>>());
@@ -156,7 +158,8 @@ mod tests {
             let xv = DVector::from_column_slice(&x);
             let r = &a * &xv + &b - &xv;
             its = k;
-            if r.norm() <= 1e-10 * exact.norm() {
+            // The error is up to 1 / (1 - 0.99) = 100 times the residual.
+            if r.norm() <= 1e-12 * exact.norm() {
                 break;
             }
             qn.update(&mut x, r.as_slice());
