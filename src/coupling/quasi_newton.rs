@@ -165,8 +165,10 @@ mod tests {
             qn.update(&mut x, r.as_slice());
         }
         let err = (DVector::from_column_slice(&x) - &exact).norm() / exact.norm();
+        // n + 1 updates in exact arithmetic, plus the final evaluation, plus
+        // one for round-off at the 1e-12 target.
         assert!(
-            its <= n + 2 && err < 1e-9,
+            its <= n + 3 && err < 1e-9,
             "{its} iterations, error {err:e}"
         );
     }
