@@ -44,6 +44,7 @@ fn opts(end_time: Option<f64>) -> RunOptions {
     RunOptions {
         end_time,
         progress: false,
+        ..Default::default()
     }
 }
 

@@ -49,6 +49,11 @@ pub enum Command {
         /// the peak memory; always written to fbi/native/profile.json.
         #[arg(long)]
         profile: bool,
+        /// Native only: continue from a written time, `latest` or a time
+        /// (state from fbi/native/restart/; monitor.csv and run.pvd are
+        /// appended to).
+        #[arg(long, value_name = "latest|TIME")]
+        restart: Option<crate::run::RestartAt>,
     },
     /// Serve an OpenFOAM run started by hand as its beam sidecar (the case's
     /// fvOptions must have an fbiMomentumSource entry).
@@ -230,12 +235,16 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Verify { name, json } => run_task("verify", &verifications(), &name, json),
         Command::Bench { name, json } => run_task("bench", &benchmarks(), &name, json),
+        Command::Run { fluid: Fluid::Openfoam, restart: Some(_), .. } => {
+            anyhow::bail!("--restart is for the native path; OpenFOAM restarts from its own time directories (startFrom latestTime)")
+        }
         Command::Run { case, end_time, fluid: Fluid::Openfoam, np, exchange, .. } => openfoam::run(&case, end_time, np, exchange),
         Command::Sidecar { case } => openfoam::sidecar(&case),
         Command::Compare { case, json, rerun, end_time, np } => openfoam::compare(&case, json, rerun, end_time, np),
-        Command::Run { case, end_time, profile, .. } => {
+        Command::Run { case, end_time, profile, restart, .. } => {
             let opts = crate::run::RunOptions {
                 end_time,
+                restart,
                 progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
             };
             crate::run::install_stop_handler();
@@ -250,6 +259,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
                 s.output.display(),
                 s.wall_seconds
             );
+            if let Some(t) = s.restarted_from {
+                println!("restarted from t = {t} ({} steps recomputed to reach it)", s.replayed_steps);
+            }
             if let Some((lo, hi)) = s.segments_range {
                 println!(
                     "coupling: {lo}..{hi} segments, geometry rebuilt in {} steps and reused in {}, {:.2e} s/step geometry vs {:.2e} s/step fluid",

@@ -162,6 +162,23 @@ impl OneWayCoupling {
         &self.config
     }
 
+    /// The history carried to the next step (restart): g^n on the fluid
+    /// nodes (beamToFluid) and the force on the beams at t_n (fluidToBeam);
+    /// None before the first step. (Aitken's factor starts afresh every step.)
+    pub fn history(&self) -> (Option<&[Vector3<f64>]>, Option<&[f64]>) {
+        (self.fluid_old.as_deref(), self.beam_old.as_deref())
+    }
+
+    /// Replaces the history (restart).
+    pub fn set_history(
+        &mut self,
+        fluid_old: Option<Vec<Vector3<f64>>>,
+        beam_old: Option<Vec<f64>>,
+    ) {
+        self.fluid_old = fluid_old;
+        self.beam_old = beam_old;
+    }
+
     /// One coupled step of `dt` (the fluid's time step). On error the beams
     /// are back at their state at t_n and the fluid's accepted state is
     /// untouched, so the caller holds the last good state.

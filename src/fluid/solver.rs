@@ -26,6 +26,9 @@ use super::FluidError;
 use crate::mesh::HexMesh;
 use rayon::prelude::*;
 
+// Restart support (history, reuse reset) lives in its own file.
+mod restart;
+
 /// A body force density (N/m^3).
 #[derive(Clone, Default)]
 pub enum BodyForce {

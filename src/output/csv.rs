@@ -1,8 +1,8 @@
 //! CSV monitors: one row per time step, flushed as written so that a run
 //! that stops early keeps every completed step.
 
-use std::fs::File;
-use std::io::{BufRead, BufReader, Write};
+use std::fs::{File, OpenOptions};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::OutputError;
@@ -18,36 +18,82 @@ impl Monitor {
     /// Creates (truncates) `path` and writes the header.
     pub fn create(path: impl Into<PathBuf>, header: &[&str]) -> Result<Self, OutputError> {
         let path = path.into();
-        let io_err = |source| OutputError::Io { path: path.clone(), source };
+        let io_err = |source| OutputError::Io {
+            path: path.clone(),
+            source,
+        };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io_err)?;
         }
         let mut file = File::create(&path).map_err(io_err)?;
         writeln!(file, "{}", header.join(",")).map_err(io_err)?;
-        Ok(Monitor { path, file, columns: header.len() })
+        Ok(Monitor {
+            path,
+            file,
+            columns: header.len(),
+        })
     }
 
-    /// Re-opens a monitor for a restart: keeps the header and the rows whose
-    /// first column is `<= keep_until`, then appends. Creates it if missing.
-    pub fn resume(path: impl Into<PathBuf>, header: &[&str], keep_until: f64) -> Result<Self, OutputError> {
+    /// Re-opens a monitor for a restart: checks that the header is this
+    /// run's, keeps the rows up to the last one whose first column is
+    /// `<= keep_until` (a torn or later row and everything after it is cut
+    /// off), then appends. The kept rows are never rewritten. Creates the
+    /// file if it is missing.
+    pub fn resume(
+        path: impl Into<PathBuf>,
+        header: &[&str],
+        keep_until: f64,
+    ) -> Result<Self, OutputError> {
         let path = path.into();
-        let kept: Vec<String> = match File::open(&path) {
-            Ok(f) => BufReader::new(f)
-                .lines()
-                .skip(1)
-                .map_while(Result::ok)
-                .filter(|l| {
-                    let t: f64 = l.split(',').next().and_then(|x| x.trim().parse().ok()).unwrap_or(f64::INFINITY);
-                    t <= keep_until * (1.0 + 1e-12)
-                })
-                .collect(),
-            Err(_) => Vec::new(),
+        let io_err = |p: &Path| {
+            let p = p.to_path_buf();
+            move |source| OutputError::Io { path: p, source }
         };
-        let mut m = Self::create(&path, header)?;
-        for l in kept {
-            writeln!(m.file, "{l}").map_err(|source| OutputError::Io { path: path.clone(), source })?;
+        let text = match std::fs::read(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Self::create(path, header)
+            }
+            Err(e) => return Err(io_err(&path)(e)),
+        };
+        let expected = header.join(",");
+        let mut lines = text.split_inclusive(|&b| b == b'\n');
+        let first = lines.next().unwrap_or(&[]);
+        if !first.ends_with(b"\n") {
+            // Not even a complete header: nothing to keep.
+            return Self::create(path, header);
         }
-        Ok(m)
+        let found = String::from_utf8_lossy(first).trim_end().to_string();
+        if found != expected {
+            return Err(OutputError::Header {
+                path,
+                found,
+                expected,
+            });
+        }
+        let limit = keep_until + 1e-9 * keep_until.abs();
+        let mut keep = first.len();
+        for l in lines {
+            let t = std::str::from_utf8(l)
+                .ok()
+                .filter(|_| l.ends_with(b"\n"))
+                .and_then(|s| s.split(',').next())
+                .and_then(|x| x.trim().parse::<f64>().ok());
+            match t {
+                Some(t) if t <= limit => keep += l.len(),
+                _ => break,
+            }
+        }
+        let file = OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .map_err(io_err(&path))?;
+        file.set_len(keep as u64).map_err(io_err(&path))?;
+        Ok(Monitor {
+            path,
+            file,
+            columns: header.len(),
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -57,12 +103,19 @@ impl Monitor {
     /// Appends one row (full precision) and flushes it.
     pub fn row(&mut self, values: &[f64]) -> Result<(), OutputError> {
         if values.len() != self.columns {
-            return Err(OutputError::RowSize { path: self.path.clone(), got: values.len(), expected: self.columns });
+            return Err(OutputError::RowSize {
+                path: self.path.clone(),
+                got: values.len(),
+                expected: self.columns,
+            });
         }
         let line: Vec<String> = values.iter().map(|v| format!("{v:e}")).collect();
         writeln!(self.file, "{}", line.join(","))
             .and_then(|_| self.file.flush())
-            .map_err(|source| OutputError::Io { path: self.path.clone(), source })
+            .map_err(|source| OutputError::Io {
+                path: self.path.clone(),
+                source,
+            })
     }
 }
 
@@ -87,5 +140,25 @@ mod tests {
         assert_eq!(lines.len(), 5, "{text}");
         assert_eq!(lines[0], "time,flux");
         assert!(lines[4].starts_with("3e-1"));
+        // A torn last row (a killed run) is cut off; kept rows stay as they were.
+        let mut f = OpenOptions::new().append(true).open(&path).unwrap();
+        write!(f, "4e-1,2e0\n5e-1,2").unwrap();
+        drop(f);
+        let m = Monitor::resume(&path, &["time", "flux"], 1.0).unwrap();
+        drop(m);
+        let again = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(again, text + "4e-1,2e0\n");
+        // Another configuration's monitor is refused, not overwritten.
+        let e = Monitor::resume(&path, &["time", "q"], 1.0)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("header 'time,flux' differs from this run's 'time,q'"),
+            "{e}"
+        );
+        assert!(std::fs::read_to_string(&path)
+            .unwrap()
+            .starts_with("time,flux\n"));
     }
 }

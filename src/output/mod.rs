@@ -1,4 +1,4 @@
-//! Output: VTU + PVD time series for ParaView, CSV monitors.
+//! Output: VTU + PVD time series for ParaView, CSV monitors, restart files.
 //!
 //! Invariant: every file is written to a temporary name in the same
 //! directory and renamed into place, so a reader (or a crash) never sees a
@@ -6,6 +6,7 @@
 
 pub mod csv;
 pub mod pvd;
+pub mod restart;
 pub mod vtu;
 
 use std::io;
@@ -13,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 pub use csv::Monitor;
 pub use pvd::PvdSeries;
+pub use restart::{read_restart, read_restart_meta, write_restart, Arrays};
 pub use vtu::{write_hex_vtu, write_polyline_vtu, Field, FieldData};
 
 /// Errors of the output stage.
@@ -23,20 +25,43 @@ pub enum OutputError {
     #[error("{path}: VTK export failed: {message}")]
     Vtk { path: PathBuf, message: String },
     #[error("{path}: field '{field}' has {got} values, expected {expected}")]
-    FieldSize { path: PathBuf, field: String, got: usize, expected: usize },
+    FieldSize {
+        path: PathBuf,
+        field: String,
+        got: usize,
+        expected: usize,
+    },
     #[error("{path}: monitor row has {got} values, header has {expected}")]
-    RowSize { path: PathBuf, got: usize, expected: usize },
+    RowSize {
+        path: PathBuf,
+        got: usize,
+        expected: usize,
+    },
+    #[error("{path}: header '{found}' differs from this run's '{expected}': the monitor belongs to another configuration")]
+    Header {
+        path: PathBuf,
+        found: String,
+        expected: String,
+    },
+    #[error("{path}: {message}")]
+    Restart { path: PathBuf, message: String },
 }
 
 /// A temporary sibling of `path` (same directory, so the rename is atomic).
 pub(crate) fn temp_sibling(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
 }
 
 /// Writes `bytes` to `path` atomically (temporary file, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let io_err = |source| OutputError::Io { path: path.to_path_buf(), source };
+    let io_err = |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io_err)?;
     }

@@ -203,6 +203,7 @@ pub fn coupling_cost() -> anyhow::Result<Report> {
         let opts = super::RunOptions {
             end_time: Some(0.01),
             progress: false,
+            ..Default::default()
         };
         let s = super::run_case(&tmp, &opts);
         let _ = std::fs::remove_dir_all(&tmp);

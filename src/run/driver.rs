@@ -16,6 +16,11 @@
 //! that does not converge, a non-finite value) stops the run: the last good
 //! state is written as `*_last_good.vtu` and the error names step, time and
 //! residual history.
+//!
+//! Written times (write steps, the last step, the step a signal stopped
+//! at, and the start) also write a restart file after their monitor row
+//! ([`super::restart`]); with [`RunOptions::restart`] the loop continues
+//! from one, with the step count of the uninterrupted run.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -26,6 +31,7 @@ use serde::Serialize;
 
 use super::output::{write_beams_vtu, write_fluid_vtu};
 use super::profile::{peak_memory_bytes, Profile};
+use super::restart::{self, RestartAt};
 use super::scene::{Scene, SceneKind};
 use crate::beam::config::{Analysis, MonitorSample};
 use crate::beam::BeamError;
@@ -41,6 +47,10 @@ pub struct RunOptions {
     pub end_time: Option<f64>,
     /// Show a progress bar on stderr.
     pub progress: bool,
+    /// Continue from a written time (`--restart latest|TIME`): the state
+    /// is read from its restart file, the monitor and the PVD series keep
+    /// what they hold up to that time and are appended to.
+    pub restart: Option<RestartAt>,
 }
 
 /// What a run did.
@@ -48,7 +58,14 @@ pub struct RunOptions {
 pub struct RunSummary {
     pub case: PathBuf,
     pub kind: SceneKind,
+    /// Number of the last step (counted from the start time, also in a
+    /// restarted run).
     pub steps: u64,
+    /// The time a restarted run continued from.
+    pub restarted_from: Option<f64>,
+    /// Steps a restarted run recomputed without output to reach that time
+    /// from the scheduled write time before it (0 when it was one).
+    pub replayed_steps: u64,
     pub end_time: f64,
     pub cells: usize,
     pub points: usize,
@@ -101,16 +118,30 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
     let out = case.join("fbi/native");
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let (dt, n_steps) = time_steps(&scene, opts)?;
-    let mut monitor = {
-        let cols = columns(&scene, &StepRecord::default());
-        let names: Vec<&str> = cols.iter().map(|c| c.0.as_str()).collect();
-        Monitor::create(out.join("monitor.csv"), &names)?
+    let header = columns(&scene, &StepRecord::default());
+    let names: Vec<&str> = header.iter().map(|c| c.0.as_str()).collect();
+    let mut prof = initial_profile(&scene);
+    let (first_step, restarted_from, replayed, mut monitor, mut pvd) = match opts.restart {
+        Some(at) => {
+            let r = resume(&out, at, &mut scene, dt, n_steps)?;
+            let monitor = Monitor::resume(out.join("monitor.csv"), &names, r.time)?;
+            let pvd = PvdSeries::resume(out.join("run.pvd"), r.time)?;
+            (r.step, Some(r.time), r.replayed, monitor, pvd)
+        }
+        None => (
+            0,
+            None,
+            0,
+            Monitor::create(out.join("monitor.csv"), &names)?,
+            PvdSeries::new(out.join("run.pvd")),
+        ),
     };
-    let mut pvd = PvdSeries::new(out.join("run.pvd"));
     let mut summary = RunSummary {
         case: case.clone(),
         kind: scene.kind,
-        steps: 0,
+        steps: first_step,
+        restarted_from,
+        replayed_steps: replayed,
         end_time: current_time(&scene),
         cells: scene_mesh(&scene).map_or(0, |m| m.n_cells()),
         points: scene_mesh(&scene).map_or(0, |m| m.n_points()),
@@ -129,15 +160,18 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
         mean_fluid_seconds: 0.0,
         profile: Profile::default(),
     };
-    let mut prof = initial_profile(&scene);
-    let t_out = Instant::now();
-    write_step(&out, &mut pvd, &scene, 0, summary.end_time)?;
-    prof.output.seconds += t_out.elapsed().as_secs_f64();
-    prof.output.writes += 1;
-    summary.written += 1;
+    if restarted_from.is_none() {
+        let t_out = Instant::now();
+        write_step(&out, &mut pvd, &scene, 0, summary.end_time)?;
+        restart::write(&out, &scene, 0, summary.end_time, dt, true)?;
+        prof.output.seconds += t_out.elapsed().as_secs_f64();
+        prof.output.writes += 1;
+        summary.written += 1;
+    }
     let bar = progress_bar(opts.progress, n_steps);
+    bar.set_position(first_step);
     let (mut t_coupling, mut t_fluid) = (0.0, 0.0);
-    for step in 1..=n_steps {
+    for step in first_step + 1..=n_steps {
         let t_step = Instant::now();
         let t_old = current_time(&scene);
         let mut rec = match advance(&mut scene, dt) {
@@ -189,7 +223,9 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
         }
         let t_out = Instant::now();
         let stop = stop_signal();
-        if stop.is_some() || is_write_step(&scene, step, rec.time, n_steps) {
+        let scheduled = is_write_step(&scene, step, rec.time);
+        let write = stop.is_some() || scheduled || step == n_steps;
+        if write {
             write_step(&out, &mut pvd, &scene, step, rec.time)?;
             summary.written += 1;
             prof.output.writes += 1;
@@ -202,6 +238,18 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
         let values: Vec<f64> = columns(&scene, &rec).into_iter().map(|c| c.1).collect();
         monitor.row(&values)?;
         rec.t_monitor += t_mon.elapsed().as_secs_f64();
+        if write {
+            // After the monitor row: a restart file promises a complete step.
+            let t = Instant::now();
+            restart::write(&out, &scene, step, rec.time, dt, scheduled)?;
+            if let (true, Some(f)) = (scheduled, scene.fluid.as_mut()) {
+                // Both the uninterrupted and a restarted run continue from a
+                // scheduled write time without reused Jacobians or
+                // preconditioners.
+                f.solver.forget_reuse();
+            }
+            prof.output.seconds += t.elapsed().as_secs_f64();
+        }
         accumulate(&mut prof, &rec);
         bar.set_message(progress_message(&rec));
         bar.inc(1);
@@ -213,18 +261,88 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
         }
     }
     bar.finish_and_clear();
-    if summary.steps > 0 && scene.coupling.is_some() {
-        summary.mean_coupling_seconds = t_coupling / summary.steps as f64;
-        summary.mean_fluid_seconds = t_fluid / summary.steps as f64;
+    let run_steps = summary.steps - first_step;
+    if run_steps > 0 && scene.coupling.is_some() {
+        summary.mean_coupling_seconds = t_coupling / run_steps as f64;
+        summary.mean_fluid_seconds = t_fluid / run_steps as f64;
     }
     summary.wall_seconds = wall.elapsed().as_secs_f64();
-    prof.steps = summary.steps;
+    prof.steps = run_steps;
     prof.wall_seconds = summary.wall_seconds;
     prof.peak_memory_bytes = peak_memory_bytes();
     let json = serde_json::to_string_pretty(&prof)?;
     crate::output::write_atomic(&out.join("profile.json"), json.as_bytes())?;
     summary.profile = prof;
     Ok(summary)
+}
+
+/// Where a restarted run continues.
+struct Resumed {
+    step: u64,
+    time: f64,
+    /// Steps recomputed (without output) to reach `step`.
+    replayed: u64,
+}
+
+/// Restores the scene at the written time `at`. A time outside the write
+/// schedule (the last step of a shorter run, the step a signal stopped at)
+/// is reached from the scheduled time before it by recomputing the steps in
+/// between without output, so that the fluid solver's reused Jacobian and
+/// preconditioner are those of the uninterrupted run.
+fn resume(
+    out: &Path,
+    at: RestartAt,
+    scene: &mut Scene,
+    dt: f64,
+    n_steps: u64,
+) -> anyhow::Result<Resumed> {
+    let (path, target) = restart::find(out, at)?;
+    anyhow::ensure!(
+        target.step <= n_steps,
+        "{}: t = {} is after the end time of this run (step {} > {n_steps})",
+        path.display(),
+        target.time,
+        target.step
+    );
+    let files = restart::list(out)?;
+    let base = match target.fresh_solver {
+        true => path.clone(),
+        false => files
+            .iter()
+            .filter(|f| f.1.step <= target.step && f.1.fresh_solver)
+            .next_back()
+            .map(|f| f.0.clone())
+            .with_context(|| {
+                format!(
+                    "{}: no scheduled write time at or before t = {} to continue from",
+                    restart::restart_dir(out).display(),
+                    target.time
+                )
+            })?,
+    };
+    let from = restart::load(&base, scene, dt)?;
+    for step in from.step + 1..=target.step {
+        advance(scene, dt).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: recomputing step {step} on the way from {} to {}: {}",
+                scene.case.display(),
+                base.display(),
+                path.display(),
+                describe(&e)
+            )
+        })?;
+    }
+    // Restart files after this time belong to the discarded future.
+    for (p, later) in files {
+        if later.step > target.step {
+            std::fs::remove_file(&p).with_context(|| format!("cannot remove {}", p.display()))?;
+        }
+    }
+    Ok(Resumed {
+        step: target.step,
+        time: target.time,
+        replayed: target.step - from.step,
+    })
 }
 
 /// The signal received since [`install_stop_handler`], if any.
@@ -329,7 +447,7 @@ fn accumulate(p: &mut Profile, r: &StepRecord) {
 }
 
 /// The fluid mesh of the scene (solved or prescribed flow).
-fn scene_mesh(scene: &Scene) -> Option<&crate::mesh::HexMesh> {
+pub(super) fn scene_mesh(scene: &Scene) -> Option<&crate::mesh::HexMesh> {
     match (&scene.fluid, &scene.flow) {
         (Some(f), _) => Some(f.solver.mesh()),
         (None, Some(f)) => Some(f.flow.mesh()),
@@ -431,18 +549,12 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
                     Failure::Coupled(e)
                 })?;
             rec.flow_evaluated = true;
-            rec.beam_iterations = r.beam.as_ref().map_or(0, |s| s.iterations);
-            rec.beam_solves = r.iterations;
-            rec.t_beam = r.t_beam;
-            rec.t_fluid = r.t_fluid;
             let sys = &b.model.system;
-            let t = Instant::now();
-            rec.velocity_mismatch = c
-                .coupler
-                .velocity_mismatch(f.flow.mesh(), sys, sys.state(), f.flow.velocities())
-                .0;
-            rec.t_monitor = t.elapsed().as_secs_f64();
-            rec.coupling = Some(r);
+            record_coupled(&mut rec, r, || {
+                c.coupler
+                    .velocity_mismatch(f.flow.mesh(), sys, sys.state(), f.flow.velocities())
+                    .0
+            });
         }
         SceneKind::Coupled => {
             let (Some(f), Some(b), Some(c)) = (
@@ -456,19 +568,12 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
                 .algorithm
                 .step(&mut f.solver, &mut b.model, &mut c.coupler, &c.bins, dt)
                 .map_err(Failure::Coupled)?;
-            rec.fluid = r.fluid.clone();
-            rec.beam_iterations = r.beam.as_ref().map_or(0, |s| s.iterations);
-            rec.beam_solves = r.iterations;
-            rec.t_beam = r.t_beam;
-            rec.t_fluid = r.t_fluid;
             let sys = &b.model.system;
-            let t = Instant::now();
-            rec.velocity_mismatch = c
-                .coupler
-                .velocity_mismatch(f.solver.mesh(), sys, sys.state(), &f.solver.velocities())
-                .0;
-            rec.t_monitor = t.elapsed().as_secs_f64();
-            rec.coupling = Some(r);
+            record_coupled(&mut rec, r, || {
+                c.coupler
+                    .velocity_mismatch(f.solver.mesh(), sys, sys.state(), &f.solver.velocities())
+                    .0
+            });
         }
     }
     if let Some(b) = &scene.beams {
@@ -477,6 +582,21 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
         rec.t_monitor += t.elapsed().as_secs_f64();
     }
     Ok(rec)
+}
+
+/// Fills a record from a coupled step's report (either algorithm, solved or
+/// prescribed flow); `mismatch` evaluates the velocity mismatch, timed as
+/// monitor work.
+fn record_coupled(rec: &mut StepRecord, r: CouplingStepReport, mismatch: impl FnOnce() -> f64) {
+    rec.fluid = r.fluid.clone();
+    rec.beam_iterations = r.beam.as_ref().map_or(0, |s| s.iterations);
+    rec.beam_solves = r.iterations;
+    rec.t_beam = r.t_beam;
+    rec.t_fluid = r.t_fluid;
+    let t = Instant::now();
+    rec.velocity_mismatch = mismatch();
+    rec.t_monitor = t.elapsed().as_secs_f64();
+    rec.coupling = Some(r);
 }
 
 /// The monitor row of a record as (column, value); the names depend only
@@ -599,10 +719,10 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
     c
 }
 
-fn is_write_step(scene: &Scene, step: u64, t: f64, n_steps: u64) -> bool {
-    if step == n_steps {
-        return true;
-    }
+/// Whether step `step` at `t` is a write time of the case's schedule
+/// (controlDict, or the beams' output interval); the last step of a run is
+/// written besides.
+fn is_write_step(scene: &Scene, step: u64, t: f64) -> bool {
     match (&scene.fluid, &scene.flow, &scene.beams) {
         (Some(f), _, _) => f.control.is_write_step(step, t),
         (None, Some(f), _) => f.control.is_write_step(step, t),

@@ -5,22 +5,27 @@
 //! advances step by step ([`driver`]); every step appends one monitor row,
 //! and write steps add VTU files to one PVD series (part 0 the fluid, part 1
 //! the beams). Output of the native path goes to `CASE/fbi/native/`.
+//! Every written time also gets a restart file ([`restart`]); `--restart`
+//! continues from one, appending to the monitor and the series.
 //!
 //! Invariant: a failed step never leaves a half-written file and never
 //! loses the steps before it (monitors are flushed per row, VTU/PVD files
 //! are renamed into place); the last good state is written before the run
-//! returns its error.
+//! returns its error. A restarted run continues the uninterrupted one:
+//! same states (bit for bit, see [`restart`]), no duplicate monitor rows.
 
 pub mod bench;
 pub mod driver;
 pub mod output;
 pub mod prescribed;
 pub mod profile;
+pub mod restart;
 pub mod scene;
 
 pub use driver::{install_stop_handler, run_scene, RunOptions, RunSummary};
 pub use output::{write_beams_vtu, write_fluid_vtu};
 pub use profile::{peak_memory_bytes, reset_peak_memory, Profile};
+pub use restart::RestartAt;
 pub use scene::{
     build_beams, build_coupling, build_fluid, build_scene, find_mesh, load_mesh, Scene, SceneKind,
 };

@@ -93,6 +93,18 @@ impl PrescribedFlow {
         &self.u
     }
 
+    /// Moves to time `t` (a restart) and evaluates there; on error the time stays.
+    pub fn set_time(&mut self, t: f64) -> Result<(), PrescribedError> {
+        let old = self.time;
+        self.time = t;
+        if let Err(e) = self.evaluate() {
+            self.time = old;
+            self.evaluate()?;
+            return Err(e);
+        }
+        Ok(())
+    }
+
     /// Moves to t + dt and evaluates there; on error the time stays.
     pub fn advance(&mut self, dt: f64) -> Result<(), PrescribedError> {
         self.time += dt;

@@ -25,7 +25,7 @@ use crate::mesh::locate::CellBins;
 use crate::mesh::HexMesh;
 
 /// Which solvers a scene runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "camelCase")]
 pub enum SceneKind {
     Fluid,

@@ -424,6 +424,7 @@ pub fn compare(case: &Path, opts: &CompareOptions) -> anyhow::Result<Report> {
             &crate::run::RunOptions {
                 end_time: opts.end_time,
                 progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                ..Default::default()
             },
         )
         .with_context(|| format!("{}: native run", case.display()))?;

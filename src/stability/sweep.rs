@@ -344,6 +344,7 @@ pub fn run_variant(v: &Variant, scratch: &Path, keep: bool) -> anyhow::Result<Ou
     let opts = RunOptions {
         end_time: Some(v.steps as f64 * v.delta_t()),
         progress: false,
+        ..Default::default()
     };
     let t0 = Instant::now();
     let result = run_case(&dir, &opts);
