@@ -304,6 +304,7 @@ fn resume(
         target.time,
         target.step
     );
+    restart::check(&path, &target, scene, dt)?;
     let files = restart::list(out)?;
     let base = match target.fresh_solver {
         true => path.clone(),

@@ -264,10 +264,9 @@ pub fn read(path: &Path) -> anyhow::Result<(RestartMeta, Arrays)> {
     Ok((m, a))
 }
 
-/// Checks a restart file against the built scene and restores the scene's
-/// state from it (nothing is changed when a check fails).
-pub fn load(path: &Path, scene: &mut Scene, delta_t: f64) -> anyhow::Result<RestartMeta> {
-    let (m, a) = read(path)?;
+/// Checks a restart file's header against the built scene: kind, mesh
+/// size, beam model size, deltaT.
+pub fn check(path: &Path, m: &RestartMeta, scene: &Scene, delta_t: f64) -> anyhow::Result<()> {
     let here = meta(scene, m.step, m.time, delta_t, m.fresh_solver);
     let file = path.display();
     anyhow::ensure!(
@@ -310,6 +309,16 @@ pub fn load(path: &Path, scene: &mut Scene, delta_t: f64) -> anyhow::Result<Rest
         "{file}: written with deltaT {}, the case has deltaT {delta_t}; a restart continues with the time step it was written with",
         m.delta_t
     );
+    Ok(())
+}
+
+/// Checks a restart file against the built scene and restores the scene's
+/// state from it (nothing is changed when a check fails).
+pub fn load(path: &Path, scene: &mut Scene, delta_t: f64) -> anyhow::Result<RestartMeta> {
+    let (m, a) = read(path)?;
+    check(path, &m, scene, delta_t)?;
+    let file = path.display();
+    let here = meta(scene, m.step, m.time, delta_t, m.fresh_solver);
     // Read and check everything before anything is restored.
     let fluid = match &scene.fluid {
         Some(f) => {

@@ -133,3 +133,93 @@ pub fn max_abs_diff(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
         .flat_map(|(x, y)| (0..3).map(move |i| (x[i] - y[i]).abs()))
         .fold(0.0, f64::max)
 }
+
+/// Sets entries `key value;` of an OpenFOAM-style dictionary file (a case
+/// file of a test copy) by key, wherever the entry stands: on its own line,
+/// several to a line (`nx 24;  ny 8;`), or inside a one-line
+/// sub-dictionary (`analysis { type dynamic; dt 0.01; }`). Comments are
+/// skipped, so a commented-out alternative is left alone. Panics when a
+/// key is not an entry of the file or is one more than once.
+pub fn set_entries(path: &Path, entries: &[(&str, &str)]) {
+    let mut text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    for (key, value) in entries {
+        let spans = entry_values(&text, key);
+        assert!(
+            spans.len() == 1,
+            "{}: entry '{key}' found {} times (expected once)",
+            path.display(),
+            spans.len()
+        );
+        text.replace_range(spans[0].clone(), value);
+    }
+    std::fs::write(path, text).unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
+}
+
+/// Byte ranges of the values of every entry `key value;` in `text`.
+fn entry_values(text: &str, key: &str) -> Vec<std::ops::Range<usize>> {
+    let b = text.as_bytes();
+    let n = b.len();
+    let mut out = Vec::new();
+    let mut i = 0;
+    // At the start of an entry: after the file start, '{', '}' or ';'.
+    let mut entry_start = true;
+    while i < n {
+        if b[i..].starts_with(b"//") {
+            while i < n && b[i] != b'\n' {
+                i += 1;
+            }
+            continue;
+        }
+        if b[i..].starts_with(b"/*") {
+            i = text[i + 2..].find("*/").map_or(n, |k| i + 2 + k + 2);
+            continue;
+        }
+        match b[i] {
+            c if c.is_ascii_whitespace() => i += 1,
+            b'{' | b'}' | b';' => {
+                entry_start = true;
+                i += 1;
+            }
+            b'(' | b')' => {
+                entry_start = false;
+                i += 1;
+            }
+            b'"' => {
+                i = text[i + 1..].find('"').map_or(n, |k| i + 1 + k + 1);
+                entry_start = false;
+            }
+            _ => {
+                let start = i;
+                while i < n && !b[i].is_ascii_whitespace() && !b"{};()\"".contains(&b[i]) {
+                    i += 1;
+                }
+                if entry_start && &text[start..i] == key {
+                    // The value runs to the ';' outside parentheses; a '{'
+                    // first makes the key a sub-dictionary, not an entry.
+                    let mut j = i;
+                    while j < n && b[j].is_ascii_whitespace() {
+                        j += 1;
+                    }
+                    let v0 = j;
+                    let mut depth = 0i32;
+                    while j < n {
+                        match b[j] {
+                            b'(' => depth += 1,
+                            b')' => depth -= 1,
+                            b';' if depth == 0 => break,
+                            b'{' | b'}' if depth == 0 => break,
+                            _ => {}
+                        }
+                        j += 1;
+                    }
+                    if j < n && b[j] == b';' && j > v0 {
+                        out.push(v0..text[..j].trim_end().len());
+                    }
+                }
+                entry_start = false;
+            }
+        }
+    }
+    out
+}
