@@ -53,6 +53,8 @@ struct Diffs {
     pressure: f64,
     beam_x: f64,
     beam_v: f64,
+    /// Nodal rotations and Simo–Reissner inertia-point states.
+    beam_rot: f64,
 }
 
 impl Diffs {
@@ -61,6 +63,7 @@ impl Diffs {
             .max(self.pressure)
             .max(self.beam_x)
             .max(self.beam_v)
+            .max(self.beam_rot)
     }
 }
 
@@ -88,6 +91,11 @@ fn final_diffs(a: &Path, b: &Path) -> Diffs {
     if let (Some(xa), Some(xb)) = (a.get("beams.x"), b.get("beams.x")) {
         d.beam_x = max_diff(xa, xb);
         d.beam_v = max_diff(a.get("beams.v").unwrap(), b.get("beams.v").unwrap());
+        for n in ["beams.rot", "beams.gp"] {
+            d.beam_rot = d
+                .beam_rot
+                .max(max_diff(a.get(n).unwrap(), b.get(n).unwrap()));
+        }
     }
     d
 }
@@ -322,6 +330,49 @@ fn lattice_restarts_and_matches() {
     set_entries(&c.join("constant/beamProperties"), &[("dt", "0.02")]);
     let d = uninterrupted_vs_restarted(&c, 0.1, 0.2);
     assert!(d.max() <= TOL, "{d:?}");
+}
+
+const SR_FRAME: &str = r#"
+FoamFile { version 2.0; format ascii; class dictionary; object beamProperties; }
+beams
+{
+    frame
+    {
+        element     SR;
+        geometry    { type polyline; points ((0 0 0) (10 0 0) (10 10 0)); elements 2; }
+        material    { E 1e6; G 1e6; rho 1; }
+        section     { area 1; i2 1e-3; i3 1e-3; it 1e-3; rotationalInertia (20 10 10); }
+        dirichlet   ( { node start; dofs (position rotation); } );
+        loads       ( { type pointForce; node 2; force (0 0 1); function ((0 0) (1 50) (2 0)); } );
+    }
+    rotor
+    {
+        element     SR;
+        geometry    { type arc; start (0 -5 0); tangent (1 0 0); axis (0 0 1); radius 5; angle 90; elements 3; }
+        material    { E 1e6; nu 0.3; rho 1; }
+        section     { radius 0.1; }
+        rigidRotation { centre (0 0 0); axis (0 0 1); omega "0.5*(1-cos(pi*t))"; }
+    }
+}
+gravity (0 0 0);
+analysis { type dynamic; dt 0.05; endTime 0.5; rhoInf 0.9; }
+output   { writeInterval 2; }
+monitors { elbow { beam frame; node 2; quantity displacement; } }
+"#;
+
+/// Beams alone: a Simo–Reissner frame under a load pulse and a rotating
+/// SR arc (generalized-alpha with rotation and inertia-point states).
+#[test]
+fn simo_reissner_beams_restart_and_match() {
+    let tmp = tempfile::tempdir().unwrap();
+    let c = tmp.path().join("frame");
+    std::fs::create_dir_all(c.join("constant")).unwrap();
+    std::fs::write(c.join("constant/beamProperties"), SR_FRAME).unwrap();
+    let d = uninterrupted_vs_restarted(&c, 0.2, 0.5);
+    assert!(d.max() <= TOL, "{d:?}");
+    let (h, rows) = monitor(&c);
+    let k = h.iter().position(|n| n == "elbow_z").unwrap();
+    assert!(rows[9][k].abs() > 1e-6, "the frame moved: {}", rows[9][k]);
 }
 
 fn rows(case: &Path) -> usize {

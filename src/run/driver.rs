@@ -310,8 +310,7 @@ fn resume(
         true => path.clone(),
         false => files
             .iter()
-            .filter(|f| f.1.step <= target.step && f.1.fresh_solver)
-            .next_back()
+            .rfind(|f| f.1.step <= target.step && f.1.fresh_solver)
             .map(|f| f.0.clone())
             .with_context(|| {
                 format!(
@@ -424,23 +423,20 @@ fn accumulate(p: &mut Profile, r: &StepRecord) {
     p.fluid.evaluations += u64::from(r.flow_evaluated);
     p.beams.seconds += r.t_beam;
     p.beams.newton_iterations += r.beam_iterations as u64;
-    match &r.coupling {
-        Some(c) => {
-            let q = &mut p.coupling;
-            q.steps += 1;
-            q.iterations += c.iterations as u64;
-            q.max_iterations = q.max_iterations.max(c.iterations as u64);
-            q.unconverged_steps += u64::from(!c.converged);
-            let g = &c.geometry;
-            q.beams_searched += g.searched as u64;
-            q.beams_reused += g.reused as u64;
-            q.search_seconds += g.t_search;
-            q.segmentation_seconds += g.t_segment;
-            q.integration_seconds += g.t_integrate;
-            let s = q.segments.get_or_insert((g.segments, g.segments));
-            *s = (s.0.min(g.segments), s.1.max(g.segments));
-        }
-        None => {}
+    if let Some(c) = &r.coupling {
+        let q = &mut p.coupling;
+        q.steps += 1;
+        q.iterations += c.iterations as u64;
+        q.max_iterations = q.max_iterations.max(c.iterations as u64);
+        q.unconverged_steps += u64::from(!c.converged);
+        let g = &c.geometry;
+        q.beams_searched += g.searched as u64;
+        q.beams_reused += g.reused as u64;
+        q.search_seconds += g.t_search;
+        q.segmentation_seconds += g.t_segment;
+        q.integration_seconds += g.t_integrate;
+        let s = q.segments.get_or_insert((g.segments, g.segments));
+        *s = (s.0.min(g.segments), s.1.max(g.segments));
     }
     p.beams.solves += r.beam_solves as u64;
     p.output.seconds += r.t_output;
@@ -727,7 +723,7 @@ fn is_write_step(scene: &Scene, step: u64, t: f64) -> bool {
     match (&scene.fluid, &scene.flow, &scene.beams) {
         (Some(f), _, _) => f.control.is_write_step(step, t),
         (None, Some(f), _) => f.control.is_write_step(step, t),
-        (None, None, Some(b)) => step % b.output.write_interval == 0,
+        (None, None, Some(b)) => step.is_multiple_of(b.output.write_interval),
         (None, None, None) => false,
     }
 }
