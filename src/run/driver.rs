@@ -331,6 +331,13 @@ fn resume(
                 describe(&e)
             )
         })?;
+        // As the uninterrupted run did (should a scheduled file be missing).
+        if let (true, Some(f)) = (
+            is_write_step(scene, step, current_time(scene)),
+            scene.fluid.as_mut(),
+        ) {
+            f.solver.forget_reuse();
+        }
     }
     // Restart files after this time belong to the discarded future.
     for (p, later) in files {
