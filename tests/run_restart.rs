@@ -383,11 +383,14 @@ fn rows(case: &Path) -> usize {
 
 /// The obstacle at its default size (8,100 unknowns: the block-FGMRES
 /// path, whose preconditioner is kept between steps), stopped by SIGTERM
-/// after a few steps and restarted with the binary.
+/// after a few steps and restarted with the binary (from the step it
+/// stopped at, or by recomputing one step from the written time before).
 #[test]
 fn a_run_stopped_by_sigterm_restarts_and_matches() {
     let (_tmp, a) = copy_case(&case("obstacle"));
-    set_entries(&a.join("system/controlDict"), &[("writeInterval", "10")]);
+    // Written every other step: the restart continues from a scheduled
+    // time after the start (the block preconditioner is rebuilt there).
+    set_entries(&a.join("system/controlDict"), &[("writeInterval", "2")]);
     set_entries(
         &a.join("constant/beamProperties"),
         &[("axis", "(0 0 1)"), ("omega", "2")],
@@ -438,7 +441,11 @@ fn a_run_stopped_by_sigterm_restarts_and_matches() {
         "{log}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(log.contains("restarted from t = "), "{log}");
+    let recomputed = stopped % 2;
+    assert!(
+        log.contains(&format!("({recomputed} steps recomputed")),
+        "stopped after {stopped}: {log}"
+    );
     assert_same_monitor(&a, &b);
     assert_series_continues(&a, &b);
     let d = final_diffs(&a, &b);
