@@ -30,6 +30,7 @@ fn run(remove_contact: bool) -> (f64, f64, f64) {
     let opts = RunOptions {
         end_time: None,
         progress: false,
+        ..Default::default()
     };
     let s = run_case(&c, &opts).unwrap();
     assert_eq!(s.steps, 100);
