@@ -1,7 +1,8 @@
 //! `fbi run CASE --restart latest|TIME` continues a run as if it had not
 //! stopped: for the fluid-only channel, the obstacle (beamToFluid,
 //! prescribed rotation), the fibre (fluidToBeam, Aitken), the lattice
-//! (beamToFluid, rotating struts) and the fibre in a prescribed flow, a run
+//! (beamToFluid, rotating struts), the fibre in a prescribed flow, beams
+//! alone (Simo–Reissner) and the contact scene (fibre on a post), a run
 //! of N steps and a run of N/2 steps continued to N end in the same state
 //! (max |difference| of velocity, pressure, beam positions and velocities
 //! <= 1e-10, read from the final restart files at full precision), with
@@ -373,6 +374,15 @@ fn simo_reissner_beams_restart_and_match() {
     let (h, rows) = monitor(&c);
     let k = h.iter().position(|n| n == "elbow_z").unwrap();
     assert!(rows[9][k].abs() > 1e-6, "the frame moved: {}", rows[9][k]);
+}
+
+/// The contact scene: a fibre carried onto a post (fluidToBeam and
+/// beam-to-beam contact), restarted while the two touch.
+#[test]
+fn contact_scene_restarts_and_matches() {
+    let (_tmp, c) = copy_case(&case("contact"));
+    let d = uninterrupted_vs_restarted(&c, 0.6, 0.8);
+    assert!(d.max() <= TOL, "{d:?}");
 }
 
 fn rows(case: &Path) -> usize {
