@@ -5,6 +5,10 @@
 //! limit) and free-form detail (meshes, errors, rates, wall times, memory).
 //! With `--json` the CLI prints exactly one JSON object as the last line of
 //! stdout; otherwise a human-readable table.
+//!
+//! Benchmarks that measure rows of figures (one row per mesh, solver,
+//! path) keep them in a [`Table`]: the same rows go to the report (as
+//! column/row arrays), to a CSV file and to the human-readable output.
 
 use serde::Serialize;
 
@@ -31,11 +35,23 @@ pub struct Check {
 impl Check {
     /// A check that passes when `value <= limit`. NaN never passes.
     pub fn at_most(what: impl Into<String>, value: f64, limit: f64) -> Self {
-        Check { what: what.into(), value, limit, cmp: Cmp::AtMost, ok: value <= limit }
+        Check {
+            what: what.into(),
+            value,
+            limit,
+            cmp: Cmp::AtMost,
+            ok: value <= limit,
+        }
     }
     /// A check that passes when `value >= limit`. NaN never passes.
     pub fn at_least(what: impl Into<String>, value: f64, limit: f64) -> Self {
-        Check { what: what.into(), value, limit, cmp: Cmp::AtLeast, ok: value >= limit }
+        Check {
+            what: what.into(),
+            value,
+            limit,
+            cmp: Cmp::AtLeast,
+            ok: value >= limit,
+        }
     }
 }
 
@@ -47,11 +63,20 @@ pub struct Report {
     pub checks: Vec<Check>,
     /// Whatever detail helps a reader: meshes, errors, rates, timings.
     pub detail: serde_json::Value,
+    /// Tables of measured rows (absent from the JSON when there are none).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tables: Vec<Table>,
 }
 
 impl Report {
     pub fn new(name: impl Into<String>) -> Self {
-        Report { name: name.into(), passed: true, checks: Vec::new(), detail: serde_json::json!({}) }
+        Report {
+            name: name.into(),
+            passed: true,
+            checks: Vec::new(),
+            detail: serde_json::json!({}),
+            tables: Vec::new(),
+        }
     }
 
     /// Adds a check; the report passes only while every check passes.
@@ -64,26 +89,263 @@ impl Report {
     /// Sets one key of the detail object.
     pub fn detail(&mut self, key: &str, value: impl Serialize) -> &mut Self {
         if let serde_json::Value::Object(map) = &mut self.detail {
-            map.insert(key.to_string(), serde_json::to_value(value).unwrap_or(serde_json::Value::Null));
+            map.insert(
+                key.to_string(),
+                serde_json::to_value(value).unwrap_or(serde_json::Value::Null),
+            );
         }
+        self
+    }
+
+    /// Adds a table (printed under the checks, serialised under `tables`).
+    pub fn table(&mut self, t: Table) -> &mut Self {
+        self.tables.push(t);
         self
     }
 
     /// The single-line JSON form printed last on stdout under `--json`.
     pub fn to_json_line(&self) -> String {
         // NaN/inf are not JSON: serialise them as null rather than failing.
-        serde_json::to_string(self).unwrap_or_else(|e| format!("{{\"name\":\"{}\",\"passed\":false,\"error\":\"{e}\"}}", self.name))
+        serde_json::to_string(self).unwrap_or_else(|e| {
+            format!(
+                "{{\"name\":\"{}\",\"passed\":false,\"error\":\"{e}\"}}",
+                self.name
+            )
+        })
     }
 
     /// A human-readable table.
     pub fn to_table(&self) -> String {
-        let mut s = format!("{}: {}\n", self.name, if self.passed { "PASSED" } else { "FAILED" });
-        let w = self.checks.iter().map(|c| c.what.len()).max().unwrap_or(4).max(4);
+        let mut s = format!(
+            "{}: {}\n",
+            self.name,
+            if self.passed { "PASSED" } else { "FAILED" }
+        );
+        let w = self
+            .checks
+            .iter()
+            .map(|c| c.what.len())
+            .max()
+            .unwrap_or(4)
+            .max(4);
         for c in &self.checks {
-            let op = match c.cmp { Cmp::AtMost => "<=", Cmp::AtLeast => ">=" };
-            s += &format!("  [{}] {:w$}  {:>12.5e} {op} {:<12.5e}\n", if c.ok { " ok " } else { "FAIL" }, c.what, c.value, c.limit, w = w);
+            let op = match c.cmp {
+                Cmp::AtMost => "<=",
+                Cmp::AtLeast => ">=",
+            };
+            s += &format!(
+                "  [{}] {:w$}  {:>12.5e} {op} {:<12.5e}\n",
+                if c.ok { " ok " } else { "FAIL" },
+                c.what,
+                c.value,
+                c.limit,
+                w = w
+            );
+        }
+        for t in &self.tables {
+            s.push('\n');
+            s += &t.to_text();
         }
         s
+    }
+}
+
+/// One cell of a [`Table`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Cell {
+    Int(i64),
+    Float(f64),
+    Text(String),
+    /// Not measured (an empty CSV field, `-` in text, null in JSON).
+    Empty,
+}
+
+impl From<f64> for Cell {
+    fn from(v: f64) -> Self {
+        Cell::Float(v)
+    }
+}
+impl From<usize> for Cell {
+    fn from(v: usize) -> Self {
+        Cell::Int(i64::try_from(v).unwrap_or(i64::MAX))
+    }
+}
+impl From<u64> for Cell {
+    fn from(v: u64) -> Self {
+        Cell::Int(i64::try_from(v).unwrap_or(i64::MAX))
+    }
+}
+impl From<&str> for Cell {
+    fn from(v: &str) -> Self {
+        Cell::Text(v.to_string())
+    }
+}
+impl From<String> for Cell {
+    fn from(v: String) -> Self {
+        Cell::Text(v)
+    }
+}
+impl<T: Into<Cell>> From<Option<T>> for Cell {
+    fn from(v: Option<T>) -> Self {
+        v.map_or(Cell::Empty, Into::into)
+    }
+}
+
+impl Cell {
+    /// CSV form: floats in full precision (`{:e}`), text quoted when needed.
+    fn csv(&self) -> String {
+        match self {
+            Cell::Int(i) => i.to_string(),
+            Cell::Float(v) if v.is_finite() => format!("{v:e}"),
+            Cell::Float(v) => v.to_string(),
+            Cell::Text(t) if t.contains([',', '"', '\n']) => {
+                format!("\"{}\"", t.replace('"', "\"\""))
+            }
+            Cell::Text(t) => t.clone(),
+            Cell::Empty => String::new(),
+        }
+    }
+
+    /// Text form: floats to 4 significant digits.
+    fn text(&self) -> String {
+        match self {
+            Cell::Int(i) => i.to_string(),
+            Cell::Float(v) if *v != 0.0 && v.is_finite() && (v.abs() >= 1e5 || v.abs() < 1e-3) => {
+                format!("{v:.3e}")
+            }
+            Cell::Float(v) if v.is_finite() => {
+                let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 6) as usize;
+                format!("{v:.digits$}")
+            }
+            Cell::Float(v) => v.to_string(),
+            Cell::Text(t) => t.clone(),
+            Cell::Empty => "-".into(),
+        }
+    }
+}
+
+/// A bench table: named columns and rows of cells, written as CSV, as
+/// aligned text and (in a report) as JSON arrays. Invariant: every row has
+/// one cell per column.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Table {
+    pub name: String,
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<Cell>>,
+    /// Lines printed under the text table (what was not run, and why).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
+}
+
+/// A row whose length does not match the table's columns.
+#[derive(Debug, thiserror::Error)]
+#[error("table {table}: row {row} has {got} cells for {expected} columns")]
+pub struct RowLengthError {
+    pub table: String,
+    pub row: usize,
+    pub got: usize,
+    pub expected: usize,
+}
+
+impl Table {
+    pub fn new(name: impl Into<String>, columns: &[&str]) -> Self {
+        Table {
+            name: name.into(),
+            columns: columns.iter().map(|c| c.to_string()).collect(),
+            ..Default::default()
+        }
+    }
+
+    /// Appends a row; refused when it does not have one cell per column.
+    pub fn push(&mut self, row: Vec<Cell>) -> Result<&mut Self, RowLengthError> {
+        if row.len() != self.columns.len() {
+            return Err(RowLengthError {
+                table: self.name.clone(),
+                row: self.rows.len(),
+                got: row.len(),
+                expected: self.columns.len(),
+            });
+        }
+        self.rows.push(row);
+        Ok(self)
+    }
+
+    /// Adds a note line (text output only).
+    pub fn note(&mut self, text: impl Into<String>) -> &mut Self {
+        self.notes.push(text.into());
+        self
+    }
+
+    /// Header line plus one line per row.
+    pub fn to_csv(&self) -> String {
+        let head: Vec<String> = self
+            .columns
+            .iter()
+            .map(|c| Cell::Text(c.clone()).csv())
+            .collect();
+        let mut s = head.join(",") + "\n";
+        for r in &self.rows {
+            s += &r.iter().map(Cell::csv).collect::<Vec<_>>().join(",");
+            s.push('\n');
+        }
+        s
+    }
+
+    /// Aligned columns (numbers right-aligned), the name above, notes below.
+    pub fn to_text(&self) -> String {
+        let cells: Vec<Vec<String>> = self
+            .rows
+            .iter()
+            .map(|r| r.iter().map(Cell::text).collect())
+            .collect();
+        let w: Vec<usize> = (0..self.columns.len())
+            .map(|j| {
+                cells
+                    .iter()
+                    .map(|r| r[j].len())
+                    .chain([self.columns[j].len()])
+                    .max()
+                    .unwrap_or(0)
+            })
+            .collect();
+        let mut s = format!("{}:\n", self.name);
+        // Text columns (by their first row) left-aligned, numbers right.
+        let left: Vec<bool> = (0..self.columns.len())
+            .map(|j| {
+                self.rows
+                    .first()
+                    .is_none_or(|r| matches!(r[j], Cell::Text(_)))
+            })
+            .collect();
+        let line = |s: &mut String, r: &[String]| {
+            let parts: Vec<String> = r
+                .iter()
+                .enumerate()
+                .map(|(j, c)| {
+                    if left[j] {
+                        format!("{c:<w$}", w = w[j])
+                    } else {
+                        format!("{c:>w$}", w = w[j])
+                    }
+                })
+                .collect();
+            *s += &format!("  {}\n", parts.join("  ").trim_end());
+        };
+        line(&mut s, &self.columns);
+        for r in &cells {
+            line(&mut s, r);
+        }
+        for n in &self.notes {
+            s += &format!("  note: {n}\n");
+        }
+        s
+    }
+
+    /// Writes [`Table::to_csv`] to `path` (atomically: a reader never sees
+    /// half a file).
+    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), crate::output::OutputError> {
+        crate::output::write_atomic(path, self.to_csv().as_bytes())
     }
 }
 
@@ -100,10 +362,34 @@ mod tests {
     #[test]
     fn one_failed_check_fails_report() {
         let mut r = Report::new("t");
-        r.check(Check::at_most("a", 0.5, 1.0)).check(Check::at_least("b", 0.5, 1.0));
+        r.check(Check::at_most("a", 0.5, 1.0))
+            .check(Check::at_least("b", 0.5, 1.0));
         assert!(!r.passed);
         let v: serde_json::Value = serde_json::from_str(&r.to_json_line()).unwrap();
         assert_eq!(v["checks"].as_array().unwrap().len(), 2);
         assert_eq!(v["passed"], false);
+        assert!(v.get("tables").is_none());
+    }
+
+    #[test]
+    fn table_rows_go_to_csv_text_and_json_alike() {
+        let mut t = Table::new("t", &["n", "error", "what"]);
+        t.push(vec![4usize.into(), 0.25.into(), "a, b".into()])
+            .unwrap();
+        t.push(vec![8usize.into(), None::<f64>.into(), "c".into()])
+            .unwrap();
+        let e = t.push(vec![1usize.into()]).unwrap_err();
+        assert_eq!((e.row, e.got, e.expected), (2, 1, 3));
+        assert_eq!(t.to_csv(), "n,error,what\n4,2.5e-1,\"a, b\"\n8,,c\n");
+        let text = t.to_text();
+        assert_eq!(
+            text,
+            "t:\n  n   error  what\n  4  0.2500  a, b\n  8       -  c\n"
+        );
+        let mut r = Report::new("r");
+        r.table(t);
+        let v: serde_json::Value = serde_json::from_str(&r.to_json_line()).unwrap();
+        assert_eq!(v["tables"][0]["rows"][1], serde_json::json!([8, null, "c"]));
+        assert!(r.to_table().contains("t:\n"));
     }
 }

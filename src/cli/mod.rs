@@ -192,7 +192,7 @@ pub fn benchmarks() -> Vec<Task> {
         },
         Task {
             name: "obstacle-convergence",
-            about: "obstacle: steady u_x along the line through the beam at h = 1/4, 1/8, 1/16 (1/32 with FBI_BENCH_OBSTACLE_32=1), L2 error vs finest, time, memory; CSV + SVG",
+            about: "obstacle: steady u_x along the line through the beam at h = 1/4, 1/8, 1/16 (1/32 with FBI_BENCH_OBSTACLE_32=1), native and OpenFOAM, L2 error vs finest, time, memory; CSV + SVG",
             run: crate::run::bench::obstacle_convergence,
         },
         Task {
@@ -210,6 +210,7 @@ pub fn benchmarks() -> Vec<Task> {
             about: "block preconditioner (AMG Schur) + FGMRES on a synthetic Q1-Q1 PSPG Stokes system, 24x8x8 to 96x32x32",
             run: crate::linalg::bench::bench_saddle,
         },
+        Task { name: "step-cost", about: "obstacle 96x32x32: wall time per step (first, median) and peak memory, native vs OpenFOAM side by side (FBI_BENCH_STEP_NATIVE/OPENFOAM steps, FBI_BENCH_STEP_SMALL=1: 24x8x8)", run: crate::run::bench::bench_step_cost },
         Task { name: "stability", about: "stress suite: penalty, time step, viscosity, beam stiffness, fibre density sweeps; divergence detected and reported, no silent NaN", run: crate::stability::bench_stability },
     ]
 }

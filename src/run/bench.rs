@@ -1,5 +1,5 @@
-//! Scene benchmarks: `fbi bench coupling-cost` and `fbi bench
-//! obstacle-convergence`.
+//! Scene benchmarks: `fbi bench coupling-cost`, `fbi bench
+//! obstacle-convergence` and `fbi bench step-cost` ([`step_cost`]).
 //!
 //! - [`coupling_cost`]: the rotating lattice at the paper's size (the one
 //!   documented change of `foam-cases/lattice/system/caseSize`: 114,688
@@ -23,10 +23,31 @@
 //!   points and compared, in the L2 norm over the line, with the finest
 //!   solution of the run: the reference is the finest mesh computed, so its
 //!   own error is not measured and the error of the next-finer mesh is
-//!   relative to it. Wall time and peak memory (VmHWM, reset before each
-//!   point) per mesh. Results also as CSV and SVG in the bench output
-//!   directory (`$FBI_BENCH_DIR` or `./fbi-bench`, sub-directory
+//!   relative to it. Wall time and peak memory (VmHWM of this process,
+//!   reset before each mesh) per mesh.
+//!
+//!   The OpenFOAM column: the same case on the same meshes by `fbi run
+//!   CASE --fluid openfoam` in a child process ([`openfoam`]): pimpleFoam
+//!   from rest to t = 20 (`FBI_BENCH_OPENFOAM_END`) at deltaT = 0.16 h
+//!   (Courant 0.16), the profile of the last written time (OpenFOAM's cell
+//!   values interpolated to the line as `fbi compare` does), its L2 error
+//!   against the native finest mesh and against the finest OpenFOAM mesh,
+//!   the change over the last time unit (how steady it is), wall time and
+//!   the peaks of pimpleFoam and of the sidecar ([`process`]). The two
+//!   paths regularise the beam differently (see
+//!   [`crate::sidecar::compare`]), so OpenFOAM's error against the native
+//!   reference has a floor that refinement at fixed eps does not remove.
+//!   Without OpenFOAM or the adapter the report says so (detail
+//!   `openfoam`, a table note) and has the native rows only.
+//!
+//!   Results also as CSV (`obstacle-convergence.csv`: one row per path and
+//!   mesh; `obstacle-profiles.csv`: the profiles) and SVG in the bench
+//!   output directory (`$FBI_BENCH_DIR` or `./fbi-bench`, sub-directory
 //!   `obstacle-convergence`).
+
+pub mod openfoam;
+pub mod process;
+pub mod step_cost;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -43,7 +64,8 @@ use crate::coupling::{advance_beams, Coupler, CouplerParams};
 use crate::fluid::{CouplingTerms, FluidParams, FluidSolver, HookContext, LinearSolverKind};
 use crate::mesh::locate::CellBins;
 use crate::mesh::{hex8_shape, HexMesh};
-use crate::report::{Check, Report};
+use crate::report::{Cell, Check, Report, Table};
+use openfoam::{openfoam_convergence, openfoam_unavailable, FoamPoint, FoamSteadyParams};
 
 /// Where benchmarks write their files: `$FBI_BENCH_DIR/NAME` or `./fbi-bench/NAME`.
 pub fn bench_dir(name: &str) -> PathBuf {
@@ -288,6 +310,16 @@ pub const LINE_SAMPLES: usize = 385;
 /// cells, the beam's elements unchanged): u_x along the line, and the
 /// point's figures (error fields empty).
 pub fn steady_obstacle(case: &Path, n: usize) -> anyhow::Result<(ConvergencePoint, Vec<f64>)> {
+    let tmp = resized_copy(case, n, &format!("obstacle-convergence-{n}"))?;
+    let out = solve_steady_case(&tmp, n);
+    let _ = std::fs::remove_dir_all(&tmp);
+    out
+}
+
+/// A temporary copy of the obstacle `case` at `n` cells across (3n x n x n
+/// cells, the beam's elements unchanged): its `system/caseSize` line
+/// rewritten. The caller removes it.
+pub fn resized_copy(case: &Path, n: usize, tag: &str) -> anyhow::Result<PathBuf> {
     let text = std::fs::read_to_string(case.join("system/caseSize"))?;
     let from = text
         .lines()
@@ -300,14 +332,25 @@ pub fn steady_obstacle(case: &Path, n: usize) -> anyhow::Result<(ConvergencePoin
         .map(|s| s.trim().trim_end_matches(';').to_string())
         .context("obstacle caseSize: no beamElements")?;
     let to = format!("nx {};  ny {n};  nz {n};  beamElements {elements};", 3 * n);
-    let tmp = edited_copy(
-        case,
-        &format!("obstacle-convergence-{n}"),
-        &[("system/caseSize", &from, &to)],
-    )?;
-    let out = solve_steady_case(&tmp, n);
-    let _ = std::fs::remove_dir_all(&tmp);
-    out
+    edited_copy(case, tag, &[("system/caseSize", &from, &to)])
+}
+
+/// Sets top-level `key value;` entries of a dictionary file: the first line
+/// whose first word is the key is replaced; a missing key is an error.
+pub fn set_entries(file: &Path, entries: &[(&str, String)]) -> anyhow::Result<()> {
+    let text =
+        std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    for (key, value) in entries {
+        let line = lines
+            .iter_mut()
+            .find(|l| l.split_whitespace().next() == Some(key))
+            .with_context(|| format!("{}: no entry '{key}'", file.display()))?;
+        *line = format!("{key} {value};");
+    }
+    std::fs::write(file, lines.join("\n") + "\n")
+        .with_context(|| format!("cannot write {}", file.display()))?;
+    Ok(())
 }
 
 fn solve_steady_case(case: &Path, n: usize) -> anyhow::Result<(ConvergencePoint, Vec<f64>)> {
@@ -430,6 +473,21 @@ pub fn convergence_study(
     Ok((points, profiles))
 }
 
+/// The OpenFOAM settings of `obstacle-convergence`: the defaults with
+/// `FBI_BENCH_OPENFOAM_END` applied.
+pub fn foam_steady_params() -> anyhow::Result<FoamSteadyParams> {
+    let mut p = FoamSteadyParams::default();
+    if let Ok(v) = std::env::var("FBI_BENCH_OPENFOAM_END") {
+        p.end_time = v
+            .trim()
+            .parse()
+            .ok()
+            .filter(|t: &f64| *t > 1.0)
+            .with_context(|| format!("FBI_BENCH_OPENFOAM_END={v}: expected an end time > 1"))?;
+    }
+    Ok(p)
+}
+
 /// `fbi bench obstacle-convergence`.
 pub fn obstacle_convergence() -> anyhow::Result<Report> {
     let mut ns = vec![4, 8, 16];
@@ -437,12 +495,36 @@ pub fn obstacle_convergence() -> anyhow::Result<Report> {
         ns.push(32);
     }
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
+    let params = foam_steady_params()?;
     let (points, profiles) = convergence_study(&src, &ns)?;
+    let missing = openfoam_unavailable();
+    let foam = match &missing {
+        Some(why) => {
+            eprintln!("obstacle-convergence: OpenFOAM column not run: {why}");
+            None
+        }
+        None => {
+            let fbi = std::env::current_exe().context("the fbi binary")?;
+            let reference = profiles.last().context("no meshes")?;
+            Some(openfoam_convergence(&fbi, &src, &ns, reference, &params)?)
+        }
+    };
     let dir = bench_dir("obstacle-convergence");
     std::fs::create_dir_all(&dir)?;
-    write_csv(&dir, &points, &profiles)?;
-    plot(&dir.join("obstacle-convergence.svg"), &points, &profiles)
-        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    let table = convergence_table(
+        &points,
+        foam.as_ref().map(|f| f.0.as_slice()),
+        missing.as_deref(),
+    )?;
+    table.write_csv(&dir.join("obstacle-convergence.csv"))?;
+    write_profiles(&dir, &points, &profiles, foam.as_ref())?;
+    plot(
+        &dir.join("obstacle-convergence.svg"),
+        &points,
+        &profiles,
+        foam.as_ref(),
+    )
+    .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     let mut r = Report::new("obstacle-convergence");
     let errs: Vec<(f64, f64)> = points
         .iter()
@@ -450,20 +532,45 @@ pub fn obstacle_convergence() -> anyhow::Result<Report> {
         .collect();
     // Errors against the finest mesh must fall with h (the rate against a
     // reference only twice finer is not the asymptotic one, so it is a detail).
-    let falls = errs.windows(2).all(|w| w[1].1 < w[0].1);
+    let falls = |e: &[f64]| e.windows(2).all(|w| w[1] < w[0]);
     r.check(Check::at_least(
         "L2 error of u_x falls with h (1 = every refinement)",
-        f64::from(u8::from(falls)),
+        f64::from(u8::from(falls(
+            &errs.iter().map(|e| e.1).collect::<Vec<_>>(),
+        ))),
         1.0,
     ));
     if errs.len() >= 2 {
         let (a, b) = (errs[errs.len() - 2], errs[errs.len() - 1]);
         r.detail("rate_last", (a.1 / b.1).ln() / (a.0 / b.0).ln());
     }
+    if let Some((fp, _)) = &foam {
+        let own: Vec<f64> = fp.iter().filter_map(|p| p.l2_error_vs_own_finest).collect();
+        r.check(Check::at_least(
+            "OpenFOAM: L2 error of u_x against its finest mesh falls with h (1 = every refinement)",
+            f64::from(u8::from(falls(&own))),
+            1.0,
+        ));
+        // Steady enough: the change per time unit decays by ~0.75 per unit
+        // (FoamSteadyParams::end_time), so the distance to the steady
+        // profile is ~4 times the last unit's change: at the limit 1e-2, a
+        // tenth of the smallest errors the table reports (~1e-1).
+        r.check(Check::at_most(
+            "OpenFOAM: L2 change of the u_x profile over the last time unit (largest over meshes)",
+            fp.iter().map(|p| p.unsteadiness).fold(0.0, f64::max),
+            2.5e-3,
+        ));
+        r.detail("openfoam", &params).detail("openfoam_points", fp);
+    } else {
+        r.detail(
+            "openfoam",
+            format!("not run: {}", missing.as_deref().unwrap_or("")),
+        );
+    }
     r.detail(
         "reference",
         format!(
-            "finest mesh of the run, h = 1/{}",
+            "finest native mesh of the run, h = 1/{}",
             ns.last().copied().unwrap_or(0)
         ),
     )
@@ -471,44 +578,102 @@ pub fn obstacle_convergence() -> anyhow::Result<Report> {
         "line",
         "y = 0.25, z = 0.5, x in [0, 3], 385 samples; crosses the beam at x = 1.5",
     )
+    .detail(
+        "memory",
+        "native: VmHWM of the bench process, reset before each mesh (/proc/self/clear_refs); \
+         OpenFOAM: VmHWM of `fbi run --fluid openfoam` (the sidecar) and of its pimpleFoam, \
+         sampled every 20 ms in /proc, summed (wait4 ru_maxrss, the larger one's exact peak, in openfoam_points)",
+    )
     .detail("points", &points)
-    .detail("output", dir.display().to_string())
-    .detail("openfoam", "not run by this benchmark");
+    .detail("output", dir.display().to_string());
+    r.table(table);
     Ok(r)
 }
 
-fn write_csv(dir: &Path, points: &[ConvergencePoint], profiles: &[Vec<f64>]) -> anyhow::Result<()> {
-    let mut s = String::from("n,h,cells,unknowns,newton_iterations,l2_error,l2_error_relative,u_at_beam,wall_seconds,peak_memory_bytes\n");
-    let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:e}"));
-    for p in points {
-        s += &format!(
-            "{},{:e},{},{},{},{},{},{:e},{:e},{}\n",
-            p.n,
-            p.h,
-            p.cells,
-            p.unknowns,
-            p.newton_iterations,
-            opt(p.l2_error),
-            opt(p.l2_error_relative),
-            p.u_at_beam,
-            p.wall_seconds,
-            p.peak_memory_bytes.map_or(String::new(), |m| m.to_string())
-        );
+/// One row per path and mesh: the table of the report and of
+/// `obstacle-convergence.csv`. `missing`: why there are no OpenFOAM rows.
+pub fn convergence_table(
+    native: &[ConvergencePoint],
+    foam: Option<&[FoamPoint]>,
+    missing: Option<&str>,
+) -> anyhow::Result<Table> {
+    let mut t = Table::new(
+        "obstacle-convergence (L2 of u_x on y = 0.25, z = 0.5 against the finest meshes)",
+        &[
+            "path",
+            "n",
+            "h",
+            "cells",
+            "newton_iterations",
+            "time_steps",
+            "l2_error_vs_native_finest",
+            "l2_error_vs_own_finest",
+            "l2_relative_vs_native_finest",
+            "u_at_beam",
+            "unsteadiness",
+            "wall_seconds",
+            "peak_memory_mb",
+        ],
+    );
+    let mb = |b: Option<u64>| Cell::from(b.map(|b| b as f64 / 1e6));
+    for p in native {
+        t.push(vec![
+            "native".into(),
+            p.n.into(),
+            p.h.into(),
+            p.cells.into(),
+            p.newton_iterations.into(),
+            Cell::Empty,
+            p.l2_error.into(),
+            p.l2_error.into(),
+            p.l2_error_relative.into(),
+            p.u_at_beam.into(),
+            Cell::Empty,
+            p.wall_seconds.into(),
+            mb(p.peak_memory_bytes),
+        ])?;
     }
-    crate::output::write_atomic(&dir.join("obstacle-convergence.csv"), s.as_bytes())?;
-    let mut s = String::from("x");
-    for p in points {
-        s += &format!(",u_x_h1_{}", p.n);
+    for p in foam.unwrap_or_default() {
+        t.push(vec![
+            "openfoam".into(),
+            p.n.into(),
+            p.h.into(),
+            p.cells.into(),
+            Cell::Empty,
+            p.steps.into(),
+            p.l2_error_vs_native.into(),
+            p.l2_error_vs_own_finest.into(),
+            p.l2_error_vs_native_relative.into(),
+            p.u_at_beam.into(),
+            p.unsteadiness.into(),
+            p.wall_seconds.into(),
+            mb(Some(p.peak_memory_bytes)),
+        ])?;
     }
-    s.push('\n');
+    if let Some(why) = missing {
+        t.note(format!("OpenFOAM column not run: {why}"));
+    }
+    Ok(t)
+}
+
+fn write_profiles(
+    dir: &Path,
+    points: &[ConvergencePoint],
+    profiles: &[Vec<f64>],
+    foam: Option<&(Vec<FoamPoint>, Vec<Vec<f64>>)>,
+) -> anyhow::Result<()> {
+    let mut cols = vec!["x".to_string()];
+    cols.extend(points.iter().map(|p| format!("u_x_native_h1_{}", p.n)));
+    let (fp, fu): (&[FoamPoint], &[Vec<f64>]) = foam.map_or((&[], &[]), |f| (&f.0, &f.1));
+    cols.extend(fp.iter().map(|p| format!("u_x_openfoam_h1_{}", p.n)));
+    let names: Vec<&str> = cols.iter().map(String::as_str).collect();
+    let mut t = Table::new("obstacle-profiles", &names);
     for k in 0..LINE_SAMPLES {
-        s += &format!("{:e}", line_x(k));
-        for u in profiles {
-            s += &format!(",{:e}", u[k]);
-        }
-        s.push('\n');
+        let mut row = vec![Cell::from(line_x(k))];
+        row.extend(profiles.iter().chain(fu).map(|u| Cell::from(u[k])));
+        t.push(row)?;
     }
-    crate::output::write_atomic(&dir.join("obstacle-profiles.csv"), s.as_bytes())?;
+    t.write_csv(&dir.join("obstacle-profiles.csv"))?;
     Ok(())
 }
 
@@ -516,13 +681,16 @@ fn plot(
     path: &Path,
     points: &[ConvergencePoint],
     profiles: &[Vec<f64>],
+    foam: Option<&(Vec<FoamPoint>, Vec<Vec<f64>>)>,
 ) -> Result<(), Box<dyn std::error::Error>> {
     use plotters::prelude::*;
+    let (fp, fu): (&[FoamPoint], &[Vec<f64>]) = foam.map_or((&[], &[]), |f| (&f.0, &f.1));
     let root = SVGBackend::new(path, (900, 720)).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(360);
     let (lo, hi) = profiles
         .iter()
+        .chain(fu)
         .flatten()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
             (a.min(v), b.max(v))
@@ -530,7 +698,7 @@ fn plot(
     let pad = 0.05 * (hi - lo).max(1e-6);
     let mut chart = ChartBuilder::on(&top)
         .caption(
-            "steady u_x on y = 0.25, z = 0.5 (beam at x = 1.5)",
+            "steady u_x on y = 0.25, z = 0.5 (beam at x = 1.5); solid native, dashed OpenFOAM",
             ("sans-serif", 16),
         )
         .margin(12)
@@ -546,28 +714,52 @@ fn plot(
                 (0..LINE_SAMPLES).map(|k| (line_x(k), u[k])),
                 &c,
             ))?
-            .label(format!("h = 1/{}", p.n))
+            .label(format!("native h = 1/{}", p.n))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    for (i, (p, u)) in fp.iter().zip(fu).enumerate() {
+        let c = colors[i % colors.len()];
+        chart
+            .draw_series(DashedLineSeries::new(
+                (0..LINE_SAMPLES).map(|k| (line_x(k), u[k])),
+                6,
+                4,
+                c.stroke_width(1),
+            ))?
+            .label(format!("OpenFOAM h = 1/{}", p.n))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], c));
     }
     chart
         .configure_series_labels()
         .border_style(BLACK)
         .background_style(WHITE)
         .draw()?;
-    let errs: Vec<(f64, f64)> = points
+    let native: Vec<(f64, f64)> = points
         .iter()
         .filter_map(|p| p.l2_error.map(|e| (p.h, e)))
         .collect();
-    if !errs.is_empty() {
-        let (hmin, hmax) = errs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| {
+    let vs_native: Vec<(f64, f64)> = fp.iter().map(|p| (p.h, p.l2_error_vs_native)).collect();
+    let vs_own: Vec<(f64, f64)> = fp
+        .iter()
+        .filter_map(|p| p.l2_error_vs_own_finest.map(|e| (p.h, e)))
+        .collect();
+    let all: Vec<(f64, f64)> = native
+        .iter()
+        .chain(&vs_native)
+        .chain(&vs_own)
+        .copied()
+        .filter(|e| e.1 > 0.0 && e.1.is_finite())
+        .collect();
+    if !all.is_empty() {
+        let (hmin, hmax) = all.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| {
             (a.min(e.0), b.max(e.0))
         });
-        let (emin, emax) = errs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| {
+        let (emin, emax) = all.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| {
             (a.min(e.1), b.max(e.1))
         });
         let mut chart = ChartBuilder::on(&bottom)
             .caption(
-                "L2 error of u_x against the finest mesh",
+                "L2 error of u_x: native and OpenFOAM vs native finest, OpenFOAM vs its finest",
                 ("sans-serif", 16),
             )
             .margin(12)
@@ -582,11 +774,77 @@ fn plot(
             .x_desc("h")
             .y_desc("L2 error")
             .draw()?;
-        chart.draw_series(LineSeries::new(errs.iter().copied(), &BLUE))?;
-        chart.draw_series(errs.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))?;
+        for (series, c, label) in [
+            (&native, BLUE, "native vs native finest"),
+            (&vs_native, RED, "OpenFOAM vs native finest"),
+            (&vs_own, GREEN, "OpenFOAM vs OpenFOAM finest"),
+        ] {
+            if series.is_empty() {
+                continue;
+            }
+            chart
+                .draw_series(LineSeries::new(series.iter().copied(), &c))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+            chart.draw_series(series.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE)
+            .draw()?;
     }
     root.present()?;
     Ok(())
+}
+
+/// `fbi bench step-cost` (see [`step_cost`]).
+pub fn bench_step_cost() -> anyhow::Result<Report> {
+    let params = step_cost::StepCostParams::from_env()?;
+    let fbi = std::env::current_exe().context("the fbi binary")?;
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
+    let c = step_cost::step_cost(&fbi, &src, &params)?;
+    let table = step_cost::cost_table(&c)?;
+    let dir = bench_dir("step-cost");
+    std::fs::create_dir_all(&dir)?;
+    table.write_csv(&dir.join("step-cost.csv"))?;
+    let mut r = Report::new("step-cost");
+    r.check(Check::at_least(
+        "native: time steps run",
+        c.native.steps as f64,
+        params.native_steps as f64,
+    ));
+    if let Some(o) = &c.openfoam {
+        r.check(Check::at_least(
+            "OpenFOAM: time steps run",
+            o.steps as f64,
+            params.openfoam_steps as f64,
+        ));
+    }
+    r.detail("params", &params)
+        .detail("cost", &c)
+        .detail(
+            "openfoam",
+            c.openfoam_missing
+                .as_ref()
+                .map_or("run".to_string(), |w| format!("not run: {w}")),
+        )
+        .detail(
+            "step_time",
+            "monitor.csv wall_seconds per step: native = fluid + coupling + beams + output; \
+             OpenFOAM = time between two velocity frames at the sidecar (pimpleFoam's step + the sidecar's)",
+        )
+        .detail(
+            "memory",
+            "each path a child process; VmHWM of every process of its tree sampled every 20 ms in /proc, \
+             summed (OpenFOAM: sidecar + pimpleFoam; blockMesh ran before, not counted); wait4 ru_maxrss = \
+             the largest single process's exact peak",
+        )
+        .detail("threads", rayon::current_num_threads())
+        .detail("load_average_1min", load_average())
+        .detail("output", dir.display().to_string());
+    r.table(table);
+    Ok(r)
 }
 
 #[cfg(test)]

@@ -209,6 +209,28 @@ impl CellToPoint {
     }
 }
 
+/// OpenFOAM cell values `cells` of `mesh` at `points`, interpolated as
+/// [`compare`] does on its lines (inverse-distance weights to the mesh
+/// points, then trilinear in the containing hex); None outside the mesh.
+pub fn sample_cell_field(
+    mesh: &HexMesh,
+    cells: &[[f64; 3]],
+    points: &[Vector3<f64>],
+) -> anyhow::Result<Vec<Option<[f64; 3]>>> {
+    anyhow::ensure!(
+        cells.len() == mesh.n_cells(),
+        "{} cell values for {} cells",
+        cells.len(),
+        mesh.n_cells()
+    );
+    let bins = CellBins::new(mesh)?;
+    let centres: Vec<Vector3<f64>> = (0..mesh.n_cells())
+        .map(|c| Trilinear::of_cell(mesh, c).map([0.0; 3]))
+        .collect();
+    let nodal = CellToPoint::new(mesh, &centres).apply(cells);
+    Ok(Sampler::new(mesh, &bins, points).eval(mesh, &nodal))
+}
+
 /// The native results: the hex mesh of the first fluid VTU and (time, file)
 /// of every fluid dataset (PVD part 0).
 struct NativeSeries {

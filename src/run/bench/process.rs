@@ -1,0 +1,205 @@
+//! A benchmark's run as a child process: wall time and peak memory of the
+//! child and of every process it starts.
+//!
+//! How the memory is measured: while the child runs, every
+//! [`SAMPLE_INTERVAL`] the child and its descendants are listed
+//! (`/proc/PID/task/TID/children`, recursively) and their VmHWM (peak
+//! resident set) and VmRSS are read from `/proc/PID/status`. VmHWM only
+//! grows, so the last reading of a process is its peak, missing at most a
+//! rise in its last sampling interval. Reported per process, and summed:
+//! the sum of the per-process peaks bounds the tree's simultaneous peak
+//! from above, the largest sampled sum of VmRSS bounds it from below. The
+//! child is reaped with `wait4`, whose `ru_maxrss` is the kernel's exact
+//! peak of the largest single process among the child and its reaped
+//! descendants: a check on the sampling (the largest per-process sample
+//! should not exceed it, and misses little of it).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use serde::Serialize;
+
+/// Time between two readings of the process tree.
+pub const SAMPLE_INTERVAL: Duration = Duration::from_millis(20);
+
+/// The peak of one process of the tree.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProcessPeak {
+    pub pid: i32,
+    /// `Name` of `/proc/PID/status` (the executable, 15 characters at most).
+    pub name: String,
+    /// Last VmHWM read (bytes).
+    pub peak_bytes: u64,
+}
+
+/// What a child run did and used.
+#[derive(Clone, Debug, Serialize)]
+pub struct ChildRun {
+    pub command: String,
+    pub wall_seconds: f64,
+    /// Exit code; None when a signal ended it.
+    pub exit_code: Option<i32>,
+    /// Every process of the tree seen while sampling, by pid.
+    pub processes: Vec<ProcessPeak>,
+    /// Sum of the per-process peaks (bytes).
+    pub peak_sum_bytes: u64,
+    /// Largest sampled sum of VmRSS over the tree (bytes).
+    pub peak_concurrent_rss_bytes: u64,
+    /// `ru_maxrss` of `wait4`: the largest single process's exact peak (bytes).
+    pub maxrss_bytes: u64,
+    /// Readings of the tree taken.
+    pub samples: usize,
+    /// The child's stdout and stderr files.
+    pub stdout: PathBuf,
+    pub stderr: PathBuf,
+}
+
+impl ChildRun {
+    /// The peak memory of the run: the per-process peaks summed (at least
+    /// the exact peak of the largest process).
+    pub fn peak_bytes(&self) -> u64 {
+        self.peak_sum_bytes.max(self.maxrss_bytes)
+    }
+}
+
+/// Runs `cmd` to its end with stdout and stderr in `log.out` / `log.err`
+/// next to `log`, sampling the memory of its process tree.
+pub fn run_child(cmd: &mut Command, log: &Path) -> anyhow::Result<ChildRun> {
+    let stdout = log.with_extension("out");
+    let stderr = log.with_extension("err");
+    let open = |p: &Path| {
+        std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))
+    };
+    cmd.stdin(Stdio::null())
+        .stdout(open(&stdout)?)
+        .stderr(open(&stderr)?);
+    let command = format!("{cmd:?}");
+    let wall = Instant::now();
+    let child = cmd
+        .spawn()
+        .with_context(|| format!("cannot start {command}"))?;
+    let pid = i32::try_from(child.id()).context("child pid out of range")?;
+    let mut peaks: BTreeMap<i32, ProcessPeak> = BTreeMap::new();
+    let (mut concurrent, mut samples) = (0u64, 0usize);
+    let (status, usage) = loop {
+        let mut rss_sum = 0;
+        for p in tree(pid) {
+            if let Some((name, hwm, rss)) = status_of(p) {
+                rss_sum += rss;
+                let e = peaks.entry(p).or_insert(ProcessPeak {
+                    pid: p,
+                    name,
+                    peak_bytes: 0,
+                });
+                e.peak_bytes = e.peak_bytes.max(hwm);
+            }
+        }
+        concurrent = concurrent.max(rss_sum);
+        samples += 1;
+        let mut status = 0;
+        // SAFETY: an all-zero rusage is a valid value of the plain C struct.
+        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+        // SAFETY: wait4 on our own child writes status and usage through
+        // valid pointers; WNOHANG returns 0 while it runs.
+        let r = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
+        if r == pid {
+            break (status, usage);
+        }
+        if r < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                return Err(e).with_context(|| format!("wait4 on {command}"));
+            }
+        }
+        std::thread::sleep(SAMPLE_INTERVAL);
+    };
+    // The child is reaped: std must not wait for it again.
+    std::mem::forget(child);
+    let processes: Vec<ProcessPeak> = peaks.into_values().collect();
+    Ok(ChildRun {
+        command,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        exit_code: libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status)),
+        peak_sum_bytes: processes.iter().map(|p| p.peak_bytes).sum(),
+        processes,
+        peak_concurrent_rss_bytes: concurrent,
+        // Linux reports ru_maxrss in KiB.
+        maxrss_bytes: u64::try_from(usage.ru_maxrss).unwrap_or(0) * 1024,
+        samples,
+        stdout,
+        stderr,
+    })
+}
+
+/// `pid` and its descendants now alive.
+fn tree(pid: i32) -> Vec<i32> {
+    let mut out = vec![pid];
+    let mut k = 0;
+    while k < out.len() {
+        let p = out[k];
+        k += 1;
+        let Ok(tasks) = std::fs::read_dir(format!("/proc/{p}/task")) else {
+            continue;
+        };
+        for t in tasks.flatten() {
+            let Ok(s) = std::fs::read_to_string(t.path().join("children")) else {
+                continue;
+            };
+            out.extend(s.split_whitespace().filter_map(|c| c.parse::<i32>().ok()));
+        }
+    }
+    out
+}
+
+/// (Name, VmHWM, VmRSS) of a process (bytes); None once it has exited.
+fn status_of(pid: i32) -> Option<(String, u64, u64)> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let field = |key: &str| {
+        s.lines()
+            .find_map(|l| l.strip_prefix(key))
+            .map(|v| v.trim().to_string())
+    };
+    let kb = |key: &str| -> Option<u64> {
+        field(key)?
+            .split_whitespace()
+            .next()?
+            .parse::<u64>()
+            .ok()
+            .map(|k| k * 1024)
+    };
+    Some((field("Name:")?, kb("VmHWM:")?, kb("VmRSS:")?))
+}
+
+/// The last `n` lines of a file, for error messages.
+pub fn tail(path: &Path, n: usize) -> String {
+    crate::sidecar::launch::tail(path, n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A shell that holds 64 MB in a variable and starts a `sleep`: both
+    /// are seen, the shell's peak covers the 64 MB, wait4 agrees.
+    #[test]
+    fn peaks_of_a_child_and_its_grandchild_are_measured() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut c = Command::new("sh");
+        c.args([
+            "-c",
+            "x=$(head -c 67108864 /dev/zero | tr '\\0' a); sleep 0.3; echo ${#x}",
+        ]);
+        let r = run_child(&mut c, &dir.path().join("log")).unwrap();
+        assert_eq!(r.exit_code, Some(0));
+        assert!(r.processes.len() >= 2, "{:?}", r.processes);
+        let big = r.processes.iter().map(|p| p.peak_bytes).max().unwrap();
+        assert!(big >= 64 << 20, "{:?}", r.processes);
+        // Both are the kernel's high-water mark of the same process (read
+        // at a sample and at exit): equal up to the last pages.
+        assert!(big.abs_diff(r.maxrss_bytes) < 8 << 20, "{r:?}");
+        assert!(r.peak_sum_bytes > big && r.peak_concurrent_rss_bytes >= 64 << 20);
+    }
+}
