@@ -94,7 +94,11 @@ fn openfoam_column_converges_and_sits_in_the_table() {
             names.contains(&"pimpleFoam") && names.contains(&"fbi"),
             "{names:?}"
         );
-        assert!(p.peak_memory_bytes >= p.maxrss_bytes && p.maxrss_bytes > 0);
+        let sum: u64 = p.processes.iter().map(|q| q.peak_bytes).sum();
+        assert!(p.processes.iter().all(|q| q.peak_bytes > 0) && p.peak_memory_bytes == sum);
+        // wait4's figure is never below the largest sampled process.
+        let big = p.processes.iter().map(|q| q.peak_bytes).max().unwrap();
+        assert!(big <= p.maxrss_bytes + (4 << 20), "{:?}", p.processes);
     }
     let t = convergence_table(&native, Some(&foam), None).unwrap();
     assert_eq!(t.rows.len(), 4);
@@ -122,8 +126,9 @@ fn step_cost_runs_both_paths_side_by_side() {
     let n = &c.native;
     assert_eq!(n.steps, 3);
     assert!(n.first_step_seconds > 0.0 && n.median_step_seconds.unwrap() > 0.0);
-    assert!(n.maxrss_bytes > 0 && n.peak_memory_bytes >= n.maxrss_bytes);
     assert_eq!(n.processes.len(), 1, "{:?}", n.processes);
+    assert!(n.peak_memory_bytes == n.processes[0].peak_bytes && n.peak_memory_bytes > 0);
+    assert!(n.peak_memory_bytes <= n.maxrss_bytes + (4 << 20), "{n:?}");
     let t = cost_table(&c).unwrap();
     if !have {
         assert!(c.openfoam.is_none() && c.openfoam_missing.is_some());

@@ -278,6 +278,30 @@ pub fn coupling_cost() -> anyhow::Result<Report> {
         .detail("threads", rayon::current_num_threads())
         .detail("load_average_1min", load_average())
         .detail("fluid_rows", &rows);
+    let mut t = Table::new(
+        "coupling-cost: coupling geometry vs fluid solve per step",
+        &[
+            "case",
+            "steps",
+            "cells",
+            "beam_elements",
+            "coupling_seconds_per_step",
+            "fluid_seconds_per_step",
+            "ratio",
+        ],
+    );
+    for row in &rows {
+        t.push(vec![
+            row.case.as_str().into(),
+            row.steps.into(),
+            row.cells.into(),
+            row.beam_elements.into(),
+            row.coupling_seconds_per_step.into(),
+            row.fluid_seconds_per_step.into(),
+            row.ratio.into(),
+        ])?;
+    }
+    r.table(t);
     Ok(r)
 }
 
@@ -582,7 +606,7 @@ pub fn obstacle_convergence() -> anyhow::Result<Report> {
         "memory",
         "native: VmHWM of the bench process, reset before each mesh (/proc/self/clear_refs); \
          OpenFOAM: VmHWM of `fbi run --fluid openfoam` (the sidecar) and of its pimpleFoam, \
-         sampled every 20 ms in /proc, summed (wait4 ru_maxrss, the larger one's exact peak, in openfoam_points)",
+         sampled every 20 ms in /proc, summed (per process in openfoam_points)",
     )
     .detail("points", &points)
     .detail("output", dir.display().to_string());
@@ -837,8 +861,8 @@ pub fn bench_step_cost() -> anyhow::Result<Report> {
         .detail(
             "memory",
             "each path a child process; VmHWM of every process of its tree sampled every 20 ms in /proc, \
-             summed (OpenFOAM: sidecar + pimpleFoam; blockMesh ran before, not counted); wait4 ru_maxrss = \
-             the largest single process's exact peak",
+             summed (OpenFOAM: sidecar + pimpleFoam; blockMesh ran before, not counted); maxrss_bytes is \
+             wait4's ru_maxrss, not below the largest process (see src/run/bench/process.rs)",
         )
         .detail("threads", rayon::current_num_threads())
         .detail("load_average_1min", load_average())

@@ -141,7 +141,8 @@ pub struct FoamPoint {
     /// pimpleFoam's and the sidecar's peaks summed (bytes).
     pub peak_memory_bytes: u64,
     pub processes: Vec<ProcessPeak>,
-    /// wait4's ru_maxrss: the exact peak of the larger of the two.
+    /// wait4's ru_maxrss (see [`super::process`]: not below the larger
+    /// of the two, but it may be the benchmark's own resident size).
     pub maxrss_bytes: u64,
 }
 

@@ -8,11 +8,16 @@
 //! grows, so the last reading of a process is its peak, missing at most a
 //! rise in its last sampling interval. Reported per process, and summed:
 //! the sum of the per-process peaks bounds the tree's simultaneous peak
-//! from above, the largest sampled sum of VmRSS bounds it from below. The
-//! child is reaped with `wait4`, whose `ru_maxrss` is the kernel's exact
-//! peak of the largest single process among the child and its reaped
-//! descendants: a check on the sampling (the largest per-process sample
-//! should not exceed it, and misses little of it).
+//! from above, the largest sampled sum of VmRSS bounds it from below.
+//!
+//! The child is reaped with `wait4`; its `ru_maxrss` is reported too, but
+//! it is not the child's own peak: Linux carries the high-water mark of the
+//! address space a process had before `exec` (the parent's, forked or
+//! shared by vfork) into `ru_maxrss`. After a 3.7 GB native solve in the
+//! benchmark process, every child reported 3.7 GB. The parent's peak is
+//! reset (`/proc/self/clear_refs`) before each spawn, so `ru_maxrss` is the
+//! larger of the parent's resident size at the spawn and the largest
+//! process of the tree: at least the largest per-process sample, a check.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -48,7 +53,8 @@ pub struct ChildRun {
     pub peak_sum_bytes: u64,
     /// Largest sampled sum of VmRSS over the tree (bytes).
     pub peak_concurrent_rss_bytes: u64,
-    /// `ru_maxrss` of `wait4`: the largest single process's exact peak (bytes).
+    /// `ru_maxrss` of `wait4` (bytes): max(the largest process of the tree,
+    /// this process's resident size when it spawned the child).
     pub maxrss_bytes: u64,
     /// Readings of the tree taken.
     pub samples: usize,
@@ -58,10 +64,9 @@ pub struct ChildRun {
 }
 
 impl ChildRun {
-    /// The peak memory of the run: the per-process peaks summed (at least
-    /// the exact peak of the largest process).
+    /// The peak memory of the run: the per-process peaks summed.
     pub fn peak_bytes(&self) -> u64 {
-        self.peak_sum_bytes.max(self.maxrss_bytes)
+        self.peak_sum_bytes
     }
 }
 
@@ -77,6 +82,8 @@ pub fn run_child(cmd: &mut Command, log: &Path) -> anyhow::Result<ChildRun> {
         .stdout(open(&stdout)?)
         .stderr(open(&stderr)?);
     let command = format!("{cmd:?}");
+    // ru_maxrss starts from this process's high-water mark (module doc).
+    crate::run::reset_peak_memory();
     let wall = Instant::now();
     let child = cmd
         .spawn()
@@ -183,7 +190,8 @@ mod tests {
     use super::*;
 
     /// A shell that holds 64 MB in a variable and starts a `sleep`: both
-    /// are seen, the shell's peak covers the 64 MB, wait4 agrees.
+    /// are seen, the shell's peak covers the 64 MB, wait4's figure (which
+    /// may include this test process) is not below it.
     #[test]
     fn peaks_of_a_child_and_its_grandchild_are_measured() {
         let dir = tempfile::tempdir().unwrap();
@@ -197,9 +205,9 @@ mod tests {
         assert!(r.processes.len() >= 2, "{:?}", r.processes);
         let big = r.processes.iter().map(|p| p.peak_bytes).max().unwrap();
         assert!(big >= 64 << 20, "{:?}", r.processes);
-        // Both are the kernel's high-water mark of the same process (read
-        // at a sample and at exit): equal up to the last pages.
-        assert!(big.abs_diff(r.maxrss_bytes) < 8 << 20, "{r:?}");
+        // Both are the kernel's high-water mark of the shell (one read at a
+        // sample, one at its exit, a few pages apart).
+        assert!(big <= r.maxrss_bytes + (4 << 20), "{r:?}");
         assert!(r.peak_sum_bytes > big && r.peak_concurrent_rss_bytes >= 64 << 20);
     }
 }
