@@ -342,8 +342,12 @@ pub fn steady_obstacle(case: &Path, n: usize) -> anyhow::Result<(ConvergencePoin
 
 /// A temporary copy of the obstacle `case` at `n` cells across (3n x n x n
 /// cells, the beam's elements unchanged): its `system/caseSize` line
-/// rewritten. The caller removes it.
+/// rewritten. The caller removes it. Each call gets its own directory
+/// (studies may run in parallel threads of one process).
 pub fn resized_copy(case: &Path, n: usize, tag: &str) -> anyhow::Result<PathBuf> {
+    static COPIES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = COPIES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tag = format!("{tag}-{k}");
     let text = std::fs::read_to_string(case.join("system/caseSize"))?;
     let from = text
         .lines()
@@ -356,7 +360,7 @@ pub fn resized_copy(case: &Path, n: usize, tag: &str) -> anyhow::Result<PathBuf>
         .map(|s| s.trim().trim_end_matches(';').to_string())
         .context("obstacle caseSize: no beamElements")?;
     let to = format!("nx {};  ny {n};  nz {n};  beamElements {elements};", 3 * n);
-    edited_copy(case, tag, &[("system/caseSize", &from, &to)])
+    edited_copy(case, &tag, &[("system/caseSize", &from, &to)])
 }
 
 /// Sets top-level `key value;` entries of a dictionary file: the first line

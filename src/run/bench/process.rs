@@ -5,8 +5,11 @@
 //! [`SAMPLE_INTERVAL`] the child and its descendants are listed
 //! (`/proc/PID/task/TID/children`, recursively) and their VmHWM (peak
 //! resident set) and VmRSS are read from `/proc/PID/status`. VmHWM only
-//! grows, so the last reading of a process is its peak, missing at most a
-//! rise in its last sampling interval. Reported per process, and summed:
+//! grows within one program, so the last reading of a process is its
+//! peak, missing at most a rise in its last sampling interval. A reading
+//! taken between fork and exec shows the parent's address space (and the
+//! parent's thread name); exec starts a new one, and the later readings
+//! replace it. Reported per process, and summed:
 //! the sum of the per-process peaks bounds the tree's simultaneous peak
 //! from above, the largest sampled sum of VmRSS bounds it from below.
 //!
@@ -96,12 +99,15 @@ pub fn run_child(cmd: &mut Command, log: &Path) -> anyhow::Result<ChildRun> {
         for p in tree(pid) {
             if let Some((name, hwm, rss)) = status_of(p) {
                 rss_sum += rss;
-                let e = peaks.entry(p).or_insert(ProcessPeak {
-                    pid: p,
-                    name,
-                    peak_bytes: 0,
-                });
-                e.peak_bytes = e.peak_bytes.max(hwm);
+                // The latest reading, not the largest (module doc: exec).
+                peaks.insert(
+                    p,
+                    ProcessPeak {
+                        pid: p,
+                        name,
+                        peak_bytes: hwm,
+                    },
+                );
             }
         }
         concurrent = concurrent.max(rss_sum);
