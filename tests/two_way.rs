@@ -76,6 +76,7 @@ fn run(c: &Path, end: f64) -> BTreeMap<String, Vec<f64>> {
     let opts = RunOptions {
         end_time: Some(end),
         progress: false,
+        ..Default::default()
     };
     run_case(c, &opts).unwrap();
     monitor(c)
