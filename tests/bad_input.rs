@@ -434,7 +434,7 @@ fn table() -> Vec<Bad> {
             "constant/beamProperties",
             Replace("elements $variables.beamElements;", "elements -8;"),
             Of("elements -8;"),
-            "geometry: invalid value: integer `-8`",
+            "beams/obstacle/geometry/elements: expected a non-negative integer, found integer -8",
         ),
         b(
             "beam zero length",
@@ -474,7 +474,7 @@ fn table() -> Vec<Bad> {
             "constant/beamProperties",
             Replace("type line;", "type spline;"),
             Of("type spline;"),
-            "spline",
+            "beams/obstacle/geometry/type: unknown choice 'spline'",
         ),
         b(
             "beam dirichlet node out of range",
@@ -679,7 +679,7 @@ fn table() -> Vec<Bad> {
             "constant/beamProperties",
             Replace("start (1.5 0.25 0.5);", "start 1.5;"),
             Of("start 1.5;"),
-            "geometry: invalid type",
+            "beams/fibre/geometry/start: expected a list",
         ),
         b(
             "fibre position with two components",
@@ -687,7 +687,58 @@ fn table() -> Vec<Bad> {
             "constant/beamProperties",
             Replace("start (1.5 0.25 0.5);", "start (1.5 0.25);"),
             Of("start (1.5 0.25);"),
-            "geometry: invalid length 2",
+            "beams/fibre/geometry/start: expected a list of 3 values, found 2",
+        ),
+        b(
+            "fibre geometry end with two components (multi-line geometry)",
+            "fiber",
+            "constant/beamProperties",
+            Replace("geometry    { type line; start (1.5 0.25 0.5); end (1.5 0.75 0.5); elements 8; }", "geometry\n        {\n            type     line;\n            start    (1.5 0.25 0.5);\n            end      (1.5 0.75);\n            elements 8;\n        }"),
+            Of("end      (1.5 0.75);"),
+            "beams/fibre/geometry/end: expected a list of 3 values, found 2",
+        ),
+        b(
+            "fibre geometry misspelt keyword (multi-line geometry)",
+            "fiber",
+            "constant/beamProperties",
+            Replace("geometry    { type line; start (1.5 0.25 0.5); end (1.5 0.75 0.5); elements 8; }", "geometry\n        {\n            type     line;\n            start    (1.5 0.25 0.5);\n            end      (1.5 0.75 0.5);\n            elemnts 8;\n        }"),
+            Of("elemnts 8;"),
+            "beams/fibre/geometry/elemnts: unknown keyword 'elemnts'; did you mean 'elements'?",
+        ),
+        b(
+            "fibre geometry elements a word (multi-line geometry)",
+            "fiber",
+            "constant/beamProperties",
+            Replace("geometry    { type line; start (1.5 0.25 0.5); end (1.5 0.75 0.5); elements 8; }", "geometry\n        {\n            type     line;\n            start    (1.5 0.25 0.5);\n            end      (1.5 0.75 0.5);\n            elements eight;\n        }"),
+            Of("elements eight;"),
+            "beams/fibre/geometry/elements: expected an integer, found word 'eight'",
+        ),
+        b(
+            "fibre geometry without end",
+            "fiber",
+            "constant/beamProperties",
+            Replace(" end (1.5 0.75 0.5);", ""),
+            Of("geometry"),
+            "beams/fibre/geometry: missing keyword 'end'",
+        ),
+        b(
+            "fibre analysis dt a word",
+            "fiber",
+            "constant/beamProperties",
+            Replace("dt 0.01;", "dt small;"),
+            Of("dt small;"),
+            "analysis/dt: expected a number, found word 'small'",
+        ),
+        b(
+            "fibre point load with two components",
+            "fiber",
+            "constant/beamProperties",
+            Replace(
+                "section     { area 0.166;",
+                "loads       ( { type pointForce; node end; force (0 1); } );\n        section     { area 0.166;",
+            ),
+            Of("loads"),
+            "beams/fibre/loads/0/force: expected a list of 3 values, found 2",
         ),
         b(
             "fibre E infinite",
@@ -725,7 +776,11 @@ fn shrink(case: &str, dir: &Path) {
         other => panic!("no shrink rule for {other}"),
     };
     // The obstacle's resolution lives in system/caseSize.
-    let mesh_file = if case == "obstacle" { "system/caseSize" } else { "system/blockMeshDict" };
+    let mesh_file = if case == "obstacle" {
+        "system/caseSize"
+    } else {
+        "system/blockMeshDict"
+    };
     replace(&dir.join(mesh_file), mesh_from, mesh_to);
     replace(&dir.join("system/controlDict"), end_from, end_to);
 }

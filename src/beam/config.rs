@@ -16,6 +16,8 @@ use std::collections::BTreeMap;
 
 use serde::Deserialize;
 
+use crate::foam::de::{deserialize_tagged, Tagged};
+
 use super::cases;
 use super::rotation as rot;
 use super::system::*;
@@ -104,7 +106,7 @@ pub struct BeamConfig {
 
 /// Stress-free centreline geometry.
 #[derive(Clone, Debug, Deserialize)]
-#[serde(tag = "type", rename_all = "camelCase", deny_unknown_fields)]
+#[serde(remote = "Self", rename_all = "camelCase", deny_unknown_fields)]
 pub enum GeometryConfig {
     /// Straight line from `start` to `end`.
     Line {
@@ -134,6 +136,20 @@ pub enum GeometryConfig {
         #[serde(default)]
         tangents: Option<Vec<[f64; 3]>>,
     },
+}
+
+/// Read tag first (`{ type line; ... }`), so errors name the inner entry.
+impl Tagged for GeometryConfig {
+    const VARIANTS: &'static [&'static str] = &["line", "arc", "polyline", "nodes"];
+    fn variant<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        GeometryConfig::deserialize(d)
+    }
+}
+
+impl<'de> Deserialize<'de> for GeometryConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        deserialize_tagged(d)
+    }
 }
 
 /// Isotropic linear elastic material.
@@ -224,7 +240,7 @@ pub struct DirichletConfig {
 }
 
 #[derive(Clone, Debug, Deserialize)]
-#[serde(tag = "type", rename_all = "camelCase", deny_unknown_fields)]
+#[serde(remote = "Self", rename_all = "camelCase", deny_unknown_fields)]
 pub enum LoadConfig {
     /// Dead force at a node (N).
     PointForce {
@@ -246,6 +262,20 @@ pub enum LoadConfig {
         #[serde(default)]
         function: Option<TimeFnConfig>,
     },
+}
+
+/// Read tag first (`{ type pointForce; ... }`), so errors name the inner entry.
+impl Tagged for LoadConfig {
+    const VARIANTS: &'static [&'static str] = &["pointForce", "pointMoment", "lineLoad"];
+    fn variant<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        LoadConfig::deserialize(d)
+    }
+}
+
+impl<'de> Deserialize<'de> for LoadConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        deserialize_tagged(d)
+    }
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -275,7 +305,7 @@ pub struct JointConfig {
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "camelCase", deny_unknown_fields)]
+#[serde(remote = "Self", rename_all = "camelCase", deny_unknown_fields)]
 pub enum AnalysisConfig {
     /// Quasi-static, inertia off: `steps` load steps to `endTime` (default 1).
     Static {
@@ -291,6 +321,20 @@ pub enum AnalysisConfig {
         #[serde(default = "one", rename = "rhoInf")]
         rho_inf: f64,
     },
+}
+
+/// Read tag first (`{ type static; ... }`), so errors name the inner entry.
+impl Tagged for AnalysisConfig {
+    const VARIANTS: &'static [&'static str] = &["static", "dynamic"];
+    fn variant<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        AnalysisConfig::deserialize(d)
+    }
+}
+
+impl<'de> Deserialize<'de> for AnalysisConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        deserialize_tagged(d)
+    }
 }
 
 fn one() -> f64 {

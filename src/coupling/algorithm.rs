@@ -61,6 +61,19 @@ pub enum StepError {
         "a prescribed flow drives the beams only: use `coupling {{ algorithm fluidToBeam; }}`"
     )]
     PrescribedNeedsFluidToBeam,
+    #[error(
+        "coupling: fluidToBeam fixed point did not converge at t = {time:e}: {iterations} iterations, \
+         last residual {residual:e} > tolerance {tolerance:e}; residual history {history:?} \
+         (raise coupling/maxIterations, lower deltaT, or accept such steps with a warning: \
+         `coupling {{ acceptUnconverged yes; }}`)"
+    )]
+    FixedPointNotConverged {
+        time: f64,
+        iterations: usize,
+        residual: f64,
+        tolerance: f64,
+        history: Vec<f64>,
+    },
 }
 
 /// A flow that carries the beams in fluidToBeam: advanced once per step,
@@ -137,6 +150,10 @@ pub fn advance_beams(
             model.system.step_with(dt, hook)
         }
     }
+}
+
+fn all_finite(v: &[Vector3<f64>]) -> bool {
+    v.iter().all(|v| v.iter().all(|x| x.is_finite()))
 }
 
 /// The state a one-way coupling carries from step to step.
@@ -223,7 +240,7 @@ impl OneWayCoupling {
         rep.geometry
             .add(&coupler.update(fluid.mesh(), bins, &beams.system, state)?);
         let vb = coupler.to_vectors(&state.v);
-        if vb.iter().any(|v| !v.iter().all(|x| x.is_finite())) {
+        if !all_finite(&vb) {
             return Err(StepError::NonFinite {
                 what: "beam velocity",
             });
@@ -240,6 +257,11 @@ impl OneWayCoupling {
         rep.t_fluid = t.elapsed().as_secs_f64();
         rep.fluid = Some(fs);
         let uf = fluid.velocities();
+        if !all_finite(&uf) {
+            return Err(StepError::NonFinite {
+                what: "fluid velocity",
+            });
+        }
         let g = coupler.matrices().fluid_residual(&uf, &vb);
         rep.constraint = coupler.constraint(&uf, &vb);
         if !rep.constraint.force_l2.is_finite() {
@@ -294,6 +316,11 @@ impl OneWayCoupling {
         rep.fluid = fluid.advance_flow(dt)?;
         rep.t_fluid = t.elapsed().as_secs_f64();
         let uf = fluid.nodal_velocities();
+        if !all_finite(&uf) {
+            return Err(StepError::NonFinite {
+                what: "fluid velocity",
+            });
+        }
         // The weight of f^{n+1}; f^n gets 1 - w.
         let w = match (self.config.beam_force_weighting, beams.analysis) {
             (BeamForceWeighting::GenAlpha, Analysis::Dynamic { .. }) => {
@@ -345,6 +372,15 @@ impl OneWayCoupling {
             if k < self.config.max_iterations {
                 aitken.relax(&mut force, &r);
             }
+        }
+        if !rep.converged && !self.config.accept_unconverged {
+            return Err(StepError::FixedPointNotConverged {
+                time: saved.time + dt,
+                iterations: rep.iterations,
+                residual: rep.residuals.last().copied().unwrap_or(f64::NAN),
+                tolerance: self.config.tolerance,
+                history: rep.residuals.clone(),
+            });
         }
         let state = beams.system.state();
         self.beam_old = Some(coupler.beam_force(&uf, &state.v));

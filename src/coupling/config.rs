@@ -14,8 +14,15 @@
 //!     relaxation  0.5;            // initial Aitken factor
 //!     aitken      on;
 //!     beamForceWeighting endOfStep;   // endOfStep | genAlpha
+//!     acceptUnconverged no;       // yes: an unconverged fixed point is a warning
 //! }
 //! ```
+//!
+//! A fluidToBeam fixed point that has not met `tolerance` after
+//! `maxIterations` fails the step (the run stops with step, time, iteration
+//! count and residual history, the last good state written); with
+//! `acceptUnconverged yes;` the step is accepted instead, reported on stderr
+//! and as `coupling_converged 0` in monitor.csv.
 
 use serde::Deserialize;
 
@@ -68,6 +75,10 @@ pub struct CouplingConfig {
     pub aitken: bool,
     /// Time weighting of the force on dynamic beams. Default endOfStep.
     pub beam_force_weighting: BeamForceWeighting,
+    /// Accept a fluidToBeam fixed point that reached `max_iterations`
+    /// without meeting `tolerance` (with a warning) instead of failing the
+    /// step. Default off.
+    pub accept_unconverged: bool,
 }
 
 impl Default for CouplingConfig {
@@ -82,6 +93,7 @@ impl Default for CouplingConfig {
             relaxation: 0.5,
             aitken: true,
             beam_force_weighting: BeamForceWeighting::EndOfStep,
+            accept_unconverged: false,
         }
     }
 }

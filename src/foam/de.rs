@@ -198,8 +198,23 @@ struct DictDe<'a> {
 }
 
 struct DictAccess<'a> {
-    entries: std::slice::Iter<'a, super::dict::Entry>,
+    entries: std::vec::IntoIter<&'a super::dict::Entry>,
     current: Option<&'a super::dict::Entry>,
+}
+
+impl<'a> DictAccess<'a> {
+    /// The entries in file order, or with the entry `first` (a tag) moved to the front.
+    fn new(dict: &'a Dict, first: Option<&str>) -> Self {
+        let mut order: Vec<&super::dict::Entry> = dict.entries.iter().collect();
+        if let Some(k) = first.and_then(|t| order.iter().position(|e| unquote(&e.key) == t)) {
+            let e = order.remove(k);
+            order.insert(0, e);
+        }
+        DictAccess {
+            entries: order.into_iter(),
+            current: None,
+        }
+    }
 }
 
 impl<'de> de::MapAccess<'de> for DictAccess<'de> {
@@ -233,11 +248,21 @@ impl<'de> de::Deserializer<'de> for DictDe<'de> {
 
     fn deserialize_any<V: Visitor<'de>>(self, v: V) -> R<V::Value> {
         let span = self.dict.span;
-        v.visit_map(DictAccess {
-            entries: self.dict.entries.iter(),
-            current: None,
-        })
-        .map_err(|e| e.at(span))
+        v.visit_map(DictAccess::new(self.dict, None))
+            .map_err(|e| e.at(span))
+    }
+
+    fn deserialize_struct<V: Visitor<'de>>(
+        self,
+        name: &'static str,
+        fields: &'static [&'static str],
+        v: V,
+    ) -> R<V::Value> {
+        // A tagged choice ([`deserialize_tagged`]) reads its tag first.
+        let first = (name == TAGGED).then(|| fields.first().copied()).flatten();
+        let span = self.dict.span;
+        v.visit_map(DictAccess::new(self.dict, first))
+            .map_err(|e| e.at(span))
     }
 
     fn deserialize_option<V: Visitor<'de>>(self, v: V) -> R<V::Value> {
@@ -284,7 +309,7 @@ impl<'de> de::Deserializer<'de> for DictDe<'de> {
 
     serde::forward_to_deserialize_any! {
         bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 char string
-        bytes byte_buf unit unit_struct tuple tuple_struct map struct identifier
+        bytes byte_buf unit unit_struct tuple tuple_struct map identifier
     }
 }
 
@@ -530,8 +555,28 @@ impl<'de> de::Deserializer<'de> for ValueDe<'de> {
         }
     }
 
-    fn deserialize_tuple<V: Visitor<'de>>(self, _: usize, v: V) -> R<V::Value> {
-        self.deserialize_seq(v)
+    fn deserialize_tuple<V: Visitor<'de>>(self, len: usize, v: V) -> R<V::Value> {
+        match self.toks() {
+            Some(
+                [Tok {
+                    token: Token::Word(w),
+                    ..
+                }, one],
+            ) if super::dict::is_list_word(w) => TokDe {
+                tok: &one.token,
+                span: one.span,
+            }
+            .deserialize_tuple(len, v),
+            Some([one]) => TokDe {
+                tok: &one.token,
+                span: one.span,
+            }
+            .deserialize_tuple(len, v),
+            Some(many) if !many.is_empty() && count_elements(many) != len => {
+                Err(wrong_length(len, count_elements(many)).at(self.span))
+            }
+            _ => self.deserialize_seq(v),
+        }
     }
 
     fn deserialize_tuple_struct<V: Visitor<'de>>(
@@ -559,11 +604,22 @@ impl<'de> de::Deserializer<'de> for ValueDe<'de> {
 
     fn deserialize_struct<V: Visitor<'de>>(
         self,
-        _: &'static str,
-        _: &'static [&'static str],
+        name: &'static str,
+        fields: &'static [&'static str],
         v: V,
     ) -> R<V::Value> {
-        self.deserialize_map(v)
+        match self.value {
+            Value::Dict(d) => DictDe { dict: d }.deserialize_struct(name, fields, v),
+            Value::Tokens(_) => {
+                let t = self.single("a dictionary")?;
+                match &t.token {
+                    Token::Dict(d) => DictDe { dict: d }
+                        .deserialize_struct(name, fields, v)
+                        .map_err(|e| e.at(t.span)),
+                    tok => TokDe { tok, span: t.span }.deserialize_map(v),
+                }
+            }
+        }
     }
 
     fn deserialize_enum<V: Visitor<'de>>(
@@ -786,8 +842,18 @@ impl<'de> de::Deserializer<'de> for TokDe<'de> {
         .map_err(|e| e.at(span))
     }
 
-    fn deserialize_tuple<V: Visitor<'de>>(self, _: usize, v: V) -> R<V::Value> {
-        self.deserialize_seq(v)
+    fn deserialize_tuple<V: Visitor<'de>>(self, len: usize, v: V) -> R<V::Value> {
+        // A fixed-size list (`[f64; 3]` from `(x y z)`) of the wrong length
+        // says so in the file's terms, not serde's ("an array of length 3").
+        let n = match self.tok {
+            Token::List(l) | Token::Bracket(l) => Some(count_elements(l)),
+            Token::Numeric(n) => Some(n.len()),
+            _ => None,
+        };
+        match n {
+            Some(n) if n != len => Err(wrong_length(len, n).at(self.span)),
+            _ => self.deserialize_seq(v),
+        }
     }
 
     fn deserialize_tuple_struct<V: Visitor<'de>>(
@@ -811,13 +877,13 @@ impl<'de> de::Deserializer<'de> for TokDe<'de> {
 
     fn deserialize_struct<V: Visitor<'de>>(
         self,
-        _: &'static str,
-        _: &'static [&'static str],
+        name: &'static str,
+        fields: &'static [&'static str],
         v: V,
     ) -> R<V::Value> {
         let span = self.span;
         match self.tok {
-            Token::Dict(d) => DictDe { dict: d }.deserialize_map(v),
+            Token::Dict(d) => DictDe { dict: d }.deserialize_struct(name, fields, v),
             Token::List(l) => v.visit_seq(TokSeq {
                 toks: l,
                 i: 0,
@@ -849,7 +915,200 @@ impl<'de> de::Deserializer<'de> for TokDe<'de> {
     }
 }
 
+// ----- tagged choices ----------------------------------------------------
+
+/// The struct name by which [`deserialize_tagged`] asks this deserializer
+/// to hand out the tag entry first.
+pub const TAGGED: &str = "$fbi::foam::tagged";
+
+/// An enum read in OpenFOAM's run-time selection form `{ type line; start
+/// (0 0 0); ... }` with the tag read first and the variant's fields read
+/// from the same dictionary, so that their errors keep file, line and key
+/// path (`beams/fibre/geometry/end: ...`), which serde's internally tagged
+/// enums lose (they buffer the dictionary before reading the tag).
+///
+/// Derive `Deserialize` on the enum in the *externally* tagged form with
+/// `#[serde(remote = "Self")]` (so the derived code becomes the inherent
+/// `Self::deserialize` that [`Tagged::variant`] calls) and implement the
+/// trait `Deserialize` with [`deserialize_tagged`]:
+///
+/// ```ignore
+/// #[derive(Deserialize)]
+/// #[serde(remote = "Self", rename_all = "camelCase", deny_unknown_fields)]
+/// enum Shape { Circle { radius: f64 }, Point }
+/// impl Tagged for Shape {
+///     const VARIANTS: &'static [&'static str] = &["circle", "point"];
+///     fn variant<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> { Shape::deserialize(d) }
+/// }
+/// impl<'de> Deserialize<'de> for Shape {
+///     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> { deserialize_tagged(d) }
+/// }
+/// ```
+///
+/// Other formats (JSON) work too: when the tag is not the first key, the
+/// entries are buffered (as `serde_json::Value`) until it is found.
+pub trait Tagged: Sized {
+    /// The tag's key. Default `type`.
+    const TAG: &'static str = "type";
+    /// The tag values, as spelt in the input.
+    const VARIANTS: &'static [&'static str];
+    /// Reads the variant from an externally tagged form (`deserialize_enum`).
+    fn variant<'de, D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error>;
+}
+
+/// [`Deserialize`](serde::Deserialize) of a [`Tagged`] enum.
+pub fn deserialize_tagged<'de, D: de::Deserializer<'de>, T: Tagged>(d: D) -> Result<T, D::Error> {
+    struct V<T>(std::marker::PhantomData<T>);
+    impl<'de, T: Tagged> Visitor<'de> for V<T> {
+        type Value = T;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(
+                f,
+                "a dictionary with '{}' one of {}",
+                T::TAG,
+                T::VARIANTS.join(", ")
+            )
+        }
+        fn visit_map<M: de::MapAccess<'de>>(self, mut map: M) -> Result<T, M::Error> {
+            let Some(first) = map.next_key::<String>()? else {
+                return Err(de::Error::missing_field(T::TAG));
+            };
+            if first == T::TAG {
+                let tag = map.next_value_seed(TagSeed(T::VARIANTS))?;
+                return T::variant(Rest { tag, map });
+            }
+            // Not ours: buffer until the tag shows up.
+            let mut buf = serde_json::Map::new();
+            let mut tag = None;
+            let mut key = Some(first);
+            while let Some(k) = key {
+                if k == T::TAG {
+                    tag = Some(map.next_value_seed(TagSeed(T::VARIANTS))?);
+                } else {
+                    buf.insert(k, map.next_value::<serde_json::Value>()?);
+                }
+                key = map.next_key::<String>()?;
+            }
+            let tag = tag.ok_or_else(|| de::Error::missing_field(T::TAG))?;
+            let value = if buf.is_empty() {
+                serde_json::Value::String(tag)
+            } else {
+                serde_json::Value::Object(
+                    [(tag, serde_json::Value::Object(buf))]
+                        .into_iter()
+                        .collect(),
+                )
+            };
+            T::variant(value).map_err(de::Error::custom)
+        }
+    }
+    d.deserialize_struct(TAGGED, &[T::TAG], V(std::marker::PhantomData))
+}
+
+/// The tag's value, checked against the variants (so that an unknown one
+/// is reported at the tag entry).
+struct TagSeed(&'static [&'static str]);
+
+impl<'de> DeserializeSeed<'de> for TagSeed {
+    type Value = String;
+    fn deserialize<D: de::Deserializer<'de>>(self, d: D) -> Result<String, D::Error> {
+        let s = String::deserialize(d)?;
+        if self.0.contains(&s.as_str()) {
+            Ok(s)
+        } else {
+            Err(de::Error::unknown_variant(&s, self.0))
+        }
+    }
+}
+
+use serde::Deserialize as _;
+
+/// The rest of a tagged dictionary after its tag: an externally tagged
+/// enum's access whose variant reads the remaining entries.
+struct Rest<M> {
+    tag: String,
+    map: M,
+}
+
+impl<'de, M: de::MapAccess<'de>> de::Deserializer<'de> for Rest<M> {
+    type Error = M::Error;
+
+    fn deserialize_any<V: Visitor<'de>>(self, v: V) -> Result<V::Value, M::Error> {
+        v.visit_enum(self)
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string
+        bytes byte_buf option unit unit_struct newtype_struct seq tuple
+        tuple_struct map struct enum identifier ignored_any
+    }
+}
+
+impl<'de, M: de::MapAccess<'de>> de::EnumAccess<'de> for Rest<M> {
+    type Error = M::Error;
+    type Variant = Self;
+
+    fn variant_seed<S: DeserializeSeed<'de>>(self, seed: S) -> Result<(S::Value, Self), M::Error> {
+        let v = seed.deserialize(de::value::StrDeserializer::<M::Error>::new(&self.tag))?;
+        Ok((v, self))
+    }
+}
+
+/// A key that must not be there (the entries after a unit variant's tag).
+struct NoKey;
+
+impl<'de> DeserializeSeed<'de> for NoKey {
+    type Value = ();
+    fn deserialize<D: de::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        let k = String::deserialize(d)?;
+        Err(de::Error::unknown_field(&k, &[]))
+    }
+}
+
+impl<'de, M: de::MapAccess<'de>> de::VariantAccess<'de> for Rest<M> {
+    type Error = M::Error;
+
+    fn unit_variant(mut self) -> Result<(), M::Error> {
+        match self.map.next_key_seed(NoKey)? {
+            None => Ok(()),
+            Some(()) => Err(de::Error::custom("no keywords are allowed here")),
+        }
+    }
+
+    fn newtype_variant_seed<S: DeserializeSeed<'de>>(self, seed: S) -> Result<S::Value, M::Error> {
+        seed.deserialize(de::value::MapAccessDeserializer::new(self.map))
+    }
+
+    fn tuple_variant<V: Visitor<'de>>(self, _: usize, _: V) -> Result<V::Value, M::Error> {
+        Err(de::Error::custom(
+            "a tuple variant cannot be read from a dictionary",
+        ))
+    }
+
+    fn struct_variant<V: Visitor<'de>>(
+        self,
+        _: &'static [&'static str],
+        v: V,
+    ) -> Result<V::Value, M::Error> {
+        v.visit_map(self.map)
+    }
+}
+
 // ----- lists -------------------------------------------------------------
+
+/// Elements of a list's tokens (a `name { ... }` pair is one, as in [`TokSeq`]).
+fn count_elements(toks: &[Tok]) -> usize {
+    let (mut i, mut n) = (0, 0);
+    while i < toks.len() {
+        i += if is_pair(toks, i) { 2 } else { 1 };
+        n += 1;
+    }
+    n
+}
+
+fn wrong_length(len: usize, n: usize) -> DeError {
+    DeError::new(format!("expected a list of {len} values, found {n}"))
+}
 
 /// A list's tokens; a `name { ... }` pair is one element (a 2-tuple).
 struct TokSeq<'a> {
@@ -1398,6 +1657,104 @@ mod tests {
         let m: BTreeMap<String, Bc> = from_dict(&d, Path::new("f")).unwrap();
         assert_eq!(m["inlet"], Bc::FixedValue { value: 1.5 });
         assert_eq!(m["outlet"], Bc::ZeroGradient);
+    }
+
+    #[derive(Debug, Deserialize, PartialEq)]
+    #[serde(remote = "Self", rename_all = "camelCase", deny_unknown_fields)]
+    enum Geo {
+        Line {
+            start: [f64; 3],
+            end: [f64; 3],
+            elements: usize,
+            closed: Option<bool>,
+        },
+        Point,
+    }
+
+    impl Tagged for Geo {
+        const VARIANTS: &'static [&'static str] = &["line", "point"];
+        fn variant<'de, D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Geo::deserialize(d)
+        }
+    }
+
+    impl<'de> Deserialize<'de> for Geo {
+        fn deserialize<D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            deserialize_tagged(d)
+        }
+    }
+
+    #[derive(Debug, Deserialize, PartialEq)]
+    struct G {
+        geometry: BTreeMap<String, Geo>,
+    }
+
+    fn geo_err(src: &str) -> String {
+        from_dict::<G>(&parse(src), Path::new("constant/beamProperties"))
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn tagged_choices_read_tag_first_and_name_inner_entries() {
+        // The tag anywhere, switches in any spelling, unit variants.
+        let d = parse(
+            "geometry { a { start (0 0 0); type line; end (1 0 0); elements 4; closed on; } b { type point; } }",
+        );
+        let g: G = from_dict(&d, Path::new("f")).unwrap();
+        assert_eq!(
+            g.geometry["a"],
+            Geo::Line {
+                start: [0.0; 3],
+                end: [1.0, 0.0, 0.0],
+                elements: 4,
+                closed: Some(true)
+            }
+        );
+        assert_eq!(g.geometry["b"], Geo::Point);
+        // Errors inside the variant: file, line of the entry, full key path.
+        let e = geo_err("geometry\n{\n    a\n    {\n        type line;\n        start (0 0 0);\n        end (1 0);\n        elements 4;\n    }\n}\n");
+        assert!(e.starts_with("constant/beamProperties:7:"), "{e}");
+        assert!(
+            e.contains("geometry/a/end: expected a list of 3 values, found 2"),
+            "{e}"
+        );
+        let e = geo_err("geometry { a { type line; start (0 0 0); end (1 0 0); elements -4; } }");
+        assert!(
+            e.contains("geometry/a/elements: expected a non-negative integer"),
+            "{e}"
+        );
+        let e = geo_err("geometry { a { type line; start 0; end (1 0 0); elements 4; } }");
+        assert!(e.contains("geometry/a/start: expected a list"), "{e}");
+        let e = geo_err("geometry { a { type line; start (0 0 0); end (1 0 0); elemnts 4; } }");
+        assert!(
+            e.contains("geometry/a/elemnts: unknown keyword 'elemnts'; did you mean 'elements'?"),
+            "{e}"
+        );
+        let e = geo_err("geometry { a { type line; start (0 0 0); elements 4; } }");
+        assert!(e.contains("geometry/a: missing keyword 'end'"), "{e}");
+        let e = geo_err("geometry { a { type lien; } }");
+        assert!(
+            e.contains("geometry/a/type: unknown choice 'lien'; did you mean 'line'?"),
+            "{e}"
+        );
+        let e = geo_err("geometry { a { start (0 0 0); } }");
+        assert!(e.contains("geometry/a: missing keyword 'type'"), "{e}");
+        let e = geo_err("geometry { a { type point; start (0 0 0); } }");
+        assert!(
+            e.contains("geometry/a/start: unknown keyword 'start'"),
+            "{e}"
+        );
+        // Other formats: the tag after the fields (serde_json sorts keys).
+        let j = serde_json::json!({"elements": 2, "end": [1, 0, 0], "start": [0, 0, 0], "type": "line"});
+        let g: Geo = serde_json::from_value(j).unwrap();
+        assert!(matches!(g, Geo::Line { elements: 2, .. }));
+        let g: Geo = serde_json::from_value(serde_json::json!({"type": "point"})).unwrap();
+        assert_eq!(g, Geo::Point);
+        let e = serde_json::from_value::<Geo>(serde_json::json!({"type": "line", "start": [0, 0]}))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("length 2"), "{e}");
     }
 
     #[test]

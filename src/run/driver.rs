@@ -486,11 +486,7 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
     let push = |c: &mut Vec<(String, f64)>, n: &str, v: f64| c.push((n.to_string(), v));
     if let Some(f) = &scene.fluid {
         let max_u = if r.step > 0 {
-            f.solver
-                .velocities()
-                .iter()
-                .map(|v| v.norm())
-                .fold(0.0, f64::max)
+            max_norm(&f.solver.velocities())
         } else {
             0.0
         };
@@ -509,13 +505,7 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
         );
     }
     if let Some(f) = &scene.flow {
-        let max_u = f
-            .flow
-            .velocities()
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, f64::max);
-        push(&mut c, "max_u", max_u);
+        push(&mut c, "max_u", max_norm(f.flow.velocities()));
     }
     if let Some(b) = &scene.beams {
         let sys = &b.model.system;
@@ -597,6 +587,18 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
         }
     }
     c
+}
+
+/// The largest |v|, NaN when any component is NaN (`f64::max` would drop
+/// it and hide a broken field in the monitor).
+fn max_norm(v: &[nalgebra::Vector3<f64>]) -> f64 {
+    v.iter().map(|v| v.norm()).fold(0.0, |m, x| {
+        if m.is_nan() || x.is_nan() {
+            f64::NAN
+        } else {
+            m.max(x)
+        }
+    })
 }
 
 fn is_write_step(scene: &Scene, step: u64, t: f64, n_steps: u64) -> bool {
@@ -703,4 +705,22 @@ fn write_flow_vtu(
         &[crate::output::Field::vector("U", &u)],
         &[],
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+
+    #[test]
+    fn max_norm_propagates_nan_wherever_it_is() {
+        let v = |x: f64| Vector3::new(x, 0.0, 0.0);
+        assert_eq!(super::max_norm(&[v(1.0), v(-3.0), v(2.0)]), 3.0);
+        assert_eq!(super::max_norm(&[]), 0.0);
+        for k in 0..3 {
+            let mut a = vec![v(1.0), v(2.0), v(0.5)];
+            a[k].y = f64::NAN;
+            assert!(super::max_norm(&a).is_nan(), "NaN at {k} hidden");
+        }
+        assert_eq!(super::max_norm(&[v(f64::INFINITY), v(1.0)]), f64::INFINITY);
+    }
 }
