@@ -37,7 +37,9 @@ use thiserror::Error;
 
 use super::aitken::Aitken;
 use super::config::{Algorithm, BeamForceWeighting, CouplingConfig};
-use super::coupler::{ConstraintNorms, Coupler, CouplingError, GeometryStats};
+use super::coupler::{
+    ConstraintNorms, Coupler, CouplingError, Coverage, CoverageState, GeometryStats,
+};
 use crate::beam::config::{Analysis, BeamModel};
 use crate::beam::system::ExternalHook;
 use crate::beam::{BeamError, BeamState, BeamSystem, External, StepReport};
@@ -119,6 +121,9 @@ pub struct CouplingStepReport {
     pub t_beam: f64,
     /// The constraint at t_{n+1}.
     pub constraint: ConstraintNorms,
+    /// Beams that began to leave, left entirely, or came back into the
+    /// fluid mesh in this step (one line each, also printed on stderr).
+    pub coverage_notes: Vec<String>,
 }
 
 /// Advances the beams by one step of `dt` with a force hook: a generalized-
@@ -164,6 +169,8 @@ pub struct OneWayCoupling {
     fluid_old: Option<Vec<Vector3<f64>>>,
     /// The force on the beams at t_n, scalar DoFs (fluidToBeam).
     beam_old: Option<Vec<f64>>,
+    /// How much of every beam the mesh held after the last step.
+    coverage: Option<Vec<Coverage>>,
 }
 
 impl OneWayCoupling {
@@ -172,6 +179,7 @@ impl OneWayCoupling {
             config,
             fluid_old: None,
             beam_old: None,
+            coverage: None,
         }
     }
 
@@ -192,15 +200,55 @@ impl OneWayCoupling {
     ) -> Result<CouplingStepReport, StepError> {
         let saved = beams.system.state().clone();
         let saved_fluid = fluid.state().clone();
-        let out = match self.config.algorithm {
+        self.coverage.get_or_insert_with(|| coupler.coverage());
+        let mut out = match self.config.algorithm {
             Algorithm::BeamToFluid => self.beam_to_fluid(fluid, beams, coupler, bins, dt),
             Algorithm::FluidToBeam => self.fluid_to_beam(fluid, beams, coupler, bins, dt),
         };
-        if out.is_err() {
-            beams.system.set_state(saved);
-            fluid.restore(saved_fluid)?;
+        match &mut out {
+            Ok(rep) => rep.coverage_notes = self.coverage_changes(coupler, beams),
+            Err(_) => {
+                beams.system.set_state(saved);
+                fluid.restore(saved_fluid)?;
+            }
         }
         out
+    }
+
+    /// Notes for the beams whose coverage changed (inside / partly /
+    /// entirely outside the mesh) since the last step; printed on stderr.
+    fn coverage_changes(&mut self, coupler: &Coupler, beams: &BeamModel) -> Vec<String> {
+        let now = coupler.coverage();
+        let t = beams.system.state().time;
+        let old = self.coverage.replace(now.clone()).unwrap_or_default();
+        let mut notes = Vec::new();
+        for c in &now {
+            let was = old
+                .iter()
+                .find(|o| o.beam == c.beam)
+                .map_or(CoverageState::Inside, |o| o.state());
+            let what = match (was, c.state()) {
+                (a, b) if a == b => continue,
+                (CoverageState::Inside, CoverageState::Partly) => "began to leave the fluid mesh",
+                (_, CoverageState::Outside) => {
+                    "has left the fluid mesh entirely: it is no longer coupled"
+                }
+                (CoverageState::Outside, CoverageState::Partly) => "came back into the fluid mesh",
+                (_, CoverageState::Partly) => "is partly outside the fluid mesh",
+                (_, CoverageState::Inside) => {
+                    "is inside the fluid mesh again, coupled over its length"
+                }
+            };
+            let note = format!(
+                "t = {}: beam '{}' {what}: {} the fluid mesh",
+                super::coupler::round_sig(t),
+                c.beam,
+                c.outside_text()
+            );
+            eprintln!("fbi: {note}");
+            notes.push(note);
+        }
+        notes
     }
 
     fn beam_to_fluid(
@@ -288,9 +336,11 @@ impl OneWayCoupling {
             return Err(StepError::PrescribedNeedsFluidToBeam);
         }
         let saved = beams.system.state().clone();
-        let out = self.fluid_to_beam(flow, beams, coupler, bins, dt);
-        if out.is_err() {
-            beams.system.set_state(saved);
+        self.coverage.get_or_insert_with(|| coupler.coverage());
+        let mut out = self.fluid_to_beam(flow, beams, coupler, bins, dt);
+        match &mut out {
+            Ok(rep) => rep.coverage_notes = self.coverage_changes(coupler, beams),
+            Err(_) => beams.system.set_state(saved),
         }
         out
     }

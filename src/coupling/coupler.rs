@@ -106,6 +106,8 @@ pub struct GeometryStats {
     pub pairs: usize,
     pub segments: usize,
     pub uncovered_length: f64,
+    /// Coupled arc length (sum of the Gauss weights) of all coupled beams.
+    pub coupled_length: f64,
     pub t_search: f64,
     pub t_segment: f64,
     /// Gauss point projection and matrix assembly.
@@ -120,6 +122,7 @@ impl GeometryStats {
         self.pairs = o.pairs;
         self.segments = o.segments;
         self.uncovered_length = o.uncovered_length;
+        self.coupled_length = o.coupled_length;
         self.t_search += o.t_search;
         self.t_segment += o.t_segment;
         self.t_integrate += o.t_integrate;
@@ -350,8 +353,34 @@ impl Coupler {
             st.pairs += g.pairs;
             st.segments += g.segments;
             st.uncovered_length += g.uncovered_length;
+            st.coupled_length += g.coupled_length;
         }
         Ok(st)
+    }
+
+    /// Per coupled beam (a polyline's pieces `name[k]` together, in input
+    /// order): its coupled length and the length outside the mesh, of the
+    /// last update. Beams not updated yet are left out.
+    pub fn coverage(&self) -> Vec<Coverage> {
+        let mut out: Vec<Coverage> = Vec::new();
+        for b in &self.beams {
+            let Some(g) = &b.geometry else { continue };
+            let name = base_name(&b.name);
+            let i = match out.iter().position(|c| c.beam == name) {
+                Some(i) => i,
+                None => {
+                    out.push(Coverage {
+                        beam: name.to_string(),
+                        coupled: 0.0,
+                        outside: 0.0,
+                    });
+                    out.len() - 1
+                }
+            };
+            out[i].coupled += g.coupled_length;
+            out[i].outside += g.uncovered_length;
+        }
+        out
     }
 
     /// Scalar beam DoF values (`state.v`, forces) as vector DoFs.
@@ -550,6 +579,90 @@ pub(crate) fn assemble_by_segment(
 }
 
 /// `name[k]` -> `name`.
+/// How much of a beam the fluid mesh holds (lengths in the current
+/// configuration, m).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coverage {
+    pub beam: String,
+    /// Coupled length (sum of the Gauss weights of its segments).
+    pub coupled: f64,
+    /// Arc length outside every cell: not coupled.
+    pub outside: f64,
+}
+
+impl Coverage {
+    pub fn length(&self) -> f64 {
+        self.coupled + self.outside
+    }
+
+    /// Where the beam is: a part outside counts from 1e-9 of its length
+    /// (round-off of a beam ending on the boundary stays far below).
+    pub fn state(&self) -> CoverageState {
+        let tol = 1e-9 * self.length();
+        if self.outside <= tol {
+            CoverageState::Inside
+        } else if self.coupled <= tol {
+            CoverageState::Outside
+        } else {
+            CoverageState::Partly
+        }
+    }
+
+    /// `0.125 of 0.5 m (25 %) outside` (6 significant digits).
+    pub fn outside_text(&self) -> String {
+        let l = self.length();
+        let pct = if l > 0.0 {
+            100.0 * self.outside / l
+        } else {
+            0.0
+        };
+        format!(
+            "{} of {} m ({} %) outside",
+            round_sig(self.outside),
+            round_sig(l),
+            round_sig(pct)
+        )
+    }
+}
+
+/// Whether a beam is inside the fluid mesh.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CoverageState {
+    Inside,
+    Partly,
+    Outside,
+}
+
+/// `x` to 6 significant digits, without trailing zeros (0.125, 25, 1.3e-5).
+pub fn round_sig(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let r: f64 = format!("{x:.5e}").parse().unwrap_or(x);
+    format!("{r}")
+}
+
+/// The set-up warnings of a coupling: one line per beam that lies partly or
+/// entirely outside the fluid mesh (those parts are not coupled).
+pub fn coverage_warnings(coverage: &[Coverage]) -> Vec<String> {
+    coverage
+        .iter()
+        .filter_map(|c| match c.state() {
+            CoverageState::Inside => None,
+            CoverageState::Partly => Some(format!(
+                "beam '{}': {} the fluid mesh, not coupled",
+                c.beam,
+                c.outside_text()
+            )),
+            CoverageState::Outside => Some(format!(
+                "beam '{}': {} the fluid mesh, not coupled: the beam runs uncoupled",
+                c.beam,
+                c.outside_text()
+            )),
+        })
+        .collect()
+}
+
 fn base_name(n: &str) -> &str {
     n.split('[').next().unwrap_or(n)
 }

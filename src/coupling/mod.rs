@@ -22,7 +22,10 @@ pub mod segment;
 pub mod verify;
 
 pub use algorithm::{advance_beams, CouplingStepReport, OneWayCoupling, StepError};
-pub use coupler::{Coupler, CouplerParams, CouplingError, GeometryStats};
+pub use coupler::{
+    coverage_warnings, Coupler, CouplerParams, CouplingError, Coverage, CoverageState,
+    GeometryStats,
+};
 pub use geometry::{Curve, GaussRule, Line};
 pub use project::{integration_points, IntegrationPoints, ProjectParams, ProjectionPoint};
 pub use search::{search, CandidatePair, SearchParams};

@@ -101,6 +101,9 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
     let out = case.join("fbi/native");
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let (dt, n_steps) = time_steps(&scene, opts)?;
+    for w in setup_warnings(&scene) {
+        eprintln!("fbi: warning: {w}");
+    }
     let mut monitor = {
         let cols = columns(&scene, &StepRecord::default());
         let names: Vec<&str> = cols.iter().map(|c| c.0.as_str()).collect();
@@ -479,6 +482,24 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
     Ok(rec)
 }
 
+/// What a run should know before it starts: beams partly or entirely
+/// outside the fluid mesh (not coupled there), unconverged fixed points
+/// accepted.
+fn setup_warnings(scene: &Scene) -> Vec<String> {
+    let Some(c) = &scene.coupling else {
+        return Vec::new();
+    };
+    let mut w = crate::coupling::coverage_warnings(&c.coupler.coverage());
+    let cfg = c.algorithm.config();
+    if cfg.accept_unconverged && cfg.algorithm == crate::coupling::config::Algorithm::FluidToBeam {
+        w.push(format!(
+            "coupling/acceptUnconverged: a fixed point still above tolerance {:e} after {} iterations is accepted (coupling_converged = 0 in monitor.csv)",
+            cfg.tolerance, cfg.max_iterations
+        ));
+    }
+    w
+}
+
 /// The monitor row of a record as (column, value); the names depend only
 /// on the scene.
 fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
@@ -549,6 +570,7 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
             ("beams_searched", g.searched as f64),
             ("beams_reused", g.reused as f64),
             ("uncovered_length", g.uncovered_length),
+            ("coupled_length", g.coupled_length),
             ("t_search", g.t_search),
             ("t_segment", g.t_segment),
             ("t_integrate", g.t_integrate),

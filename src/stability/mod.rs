@@ -11,4 +11,4 @@ pub mod bench;
 pub mod sweep;
 
 pub use bench::{bench_stability, run_suite, suite, table_row, Sweep};
-pub use sweep::{run_variant, Axis, Base, Outcome, Status, Variant};
+pub use sweep::{run_variant, Axis, Base, Edit, Outcome, Status, Variant};

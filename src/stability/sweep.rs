@@ -247,6 +247,12 @@ impl Variant {
         }
     }
 
+    /// The variant with one more edit of the case (applied last).
+    pub fn with_edit(mut self, e: Edit) -> Self {
+        self.edits.push(e);
+        self
+    }
+
     pub fn delta_t(&self) -> f64 {
         if self.axis == Axis::DeltaT {
             self.value

@@ -133,3 +133,153 @@ pub fn max_abs_diff(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
         .flat_map(|(x, y)| (0..3).map(move |i| (x[i] - y[i]).abs()))
         .fold(0.0, f64::max)
 }
+
+/// Sets the cell counts of a copied case: the `nx ..; ny ..; nz ..;` line
+/// of `system/caseSize` when the case has one (obstacle, lattice), else of
+/// `system/blockMeshDict`. Other entries on that line are kept.
+pub fn set_cells(case: &Path, n: [usize; 3]) {
+    let file = if case.join("system/caseSize").exists() {
+        case.join("system/caseSize")
+    } else {
+        case.join("system/blockMeshDict")
+    };
+    edit_line(&file, "nx ", |line| {
+        let mut out = Vec::new();
+        for part in line.split(';').map(str::trim).filter(|p| !p.is_empty()) {
+            let key = part.split_whitespace().next().unwrap_or("");
+            let v = match key {
+                "nx" => n[0].to_string(),
+                "ny" => n[1].to_string(),
+                "nz" => n[2].to_string(),
+                _ => part[key.len()..].trim().to_string(),
+            };
+            out.push(format!("{key} {v};"));
+        }
+        out.join("  ")
+    });
+}
+
+/// Sets a top-level entry of `system/controlDict` (`endTime`, `deltaT`, ...).
+pub fn set_control(case: &Path, key: &str, value: &str) {
+    let file = case.join("system/controlDict");
+    edit_line(&file, &format!("{key} "), |_| format!("{key}    {value};"));
+}
+
+/// Replaces the body of the top-level `beams { ... }` dictionary of
+/// `constant/beamProperties`.
+pub fn set_beams(case: &Path, body: &str) {
+    replace_block(&case.join("constant/beamProperties"), "beams", body);
+}
+
+/// Replaces the body of the top-level `monitors { ... }` dictionary of
+/// `constant/beamProperties`.
+pub fn set_monitors(case: &Path, body: &str) {
+    replace_block(&case.join("constant/beamProperties"), "monitors", body);
+}
+
+/// Sets the `analysis` entry of `constant/beamProperties` (`{ type dynamic; ... }`).
+pub fn set_analysis(case: &Path, value: &str) {
+    let file = case.join("constant/beamProperties");
+    edit_line(&file, "analysis ", |_| format!("analysis    {value}"));
+}
+
+/// The first line of `file` that starts (after indentation, outside `//`
+/// comments) with `start` is replaced by `f(line)`; panics when there is none.
+fn edit_line(file: &Path, start: &str, f: impl Fn(&str) -> String) {
+    let text = std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    let mut done = false;
+    let lines: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if !done && l.trim_start().starts_with(start) {
+                done = true;
+                f(l.trim())
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    assert!(done, "{}: no line starts with '{start}'", file.display());
+    std::fs::write(file, lines.join("\n") + "\n").unwrap();
+}
+
+/// Replaces the body of the top-level dictionary `key` (a line `key` then
+/// a line `{`, up to its matching `}`).
+fn replace_block(file: &Path, key: &str, body: &str) {
+    let text = std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    let head = format!("\n{key}\n{{");
+    let k = text
+        .find(&head)
+        .unwrap_or_else(|| panic!("{}: no top-level '{key}' dictionary", file.display()));
+    let open = k + head.len() - 1;
+    let mut depth = 0usize;
+    let mut close = None;
+    for (i, c) in text[open..].char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' => {
+                depth -= 1;
+                if depth == 0 {
+                    close = Some(open + i);
+                    break;
+                }
+            }
+            _ => {}
+        }
+    }
+    let close = close.unwrap_or_else(|| panic!("{}: '{key}' is not closed", file.display()));
+    let new = format!("{}{{\n{body}\n{}", &text[..open], &text[close..]);
+    std::fs::write(file, new).unwrap();
+}
+
+/// A run's `fbi/native/monitor.csv`: column names and rows.
+pub struct MonitorCsv {
+    pub names: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl MonitorCsv {
+    pub fn read(case: &Path) -> MonitorCsv {
+        let path = case.join("fbi/native/monitor.csv");
+        let text =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut lines = text.lines();
+        let names = lines
+            .next()
+            .unwrap_or("")
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect();
+        MonitorCsv { names, rows }
+    }
+
+    /// The values of one column over the rows.
+    pub fn column(&self, name: &str) -> Vec<f64> {
+        let i = self
+            .names
+            .iter()
+            .position(|n| n == name)
+            .unwrap_or_else(|| panic!("monitor.csv has no column '{name}': {:?}", self.names));
+        self.rows.iter().map(|r| r[i]).collect()
+    }
+}
+
+/// Runs `fbi run CASE`: (exit success, stderr).
+pub fn fbi_run(case: &Path) -> (bool, String) {
+    let out = Command::new(fbi_bin())
+        .arg("run")
+        .arg(case)
+        .output()
+        .expect("start fbi");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
