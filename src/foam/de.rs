@@ -915,6 +915,167 @@ impl<'de> de::Deserializer<'de> for TokDe<'de> {
     }
 }
 
+// ----- entry paths of syntax errors -----------------------------------------
+
+/// The key path of the entry at `line:col` of a dictionary text
+/// (`beams/fibre/geometry/start`), from a light scan of the text up to
+/// there: comments, strings, braces, parentheses and the first word of
+/// every entry. For syntax errors, which the parser reports before any
+/// dictionary exists. `None` at the top level outside every entry.
+pub fn entry_path_at(text: &[u8], line: u32, col: u32) -> Option<String> {
+    // Levels of braces: (key of the dictionary, parentheses open inside
+    // it, whether it is an element of a list: then the key is the list's).
+    let mut levels: Vec<(Option<String>, usize, bool)> = vec![(None, 0, false)];
+    let mut key: Option<String> = None;
+    let mut expect_key = true;
+    let (mut l, mut c) = (1u32, 1u32);
+    let mut i = 0;
+    let at_or_past = |l: u32, c: u32| l > line || (l == line && c >= col);
+    let step = |i: &mut usize, l: &mut u32, c: &mut u32| {
+        if text[*i] == b'\n' {
+            *l += 1;
+            *c = 1;
+        } else {
+            *c += 1;
+        }
+        *i += 1;
+    };
+    while i < text.len() && !at_or_past(l, c) {
+        let b = text[i];
+        let next = text.get(i + 1).copied();
+        match b {
+            b'/' if next == Some(b'/') => {
+                while i < text.len() && text[i] != b'\n' {
+                    step(&mut i, &mut l, &mut c);
+                }
+            }
+            b'/' if next == Some(b'*') => {
+                step(&mut i, &mut l, &mut c);
+                step(&mut i, &mut l, &mut c);
+                while i < text.len() && !(text[i] == b'*' && text.get(i + 1) == Some(&b'/')) {
+                    step(&mut i, &mut l, &mut c);
+                }
+                if i < text.len() {
+                    step(&mut i, &mut l, &mut c);
+                    step(&mut i, &mut l, &mut c);
+                }
+            }
+            b'"' => {
+                let start = i + 1;
+                step(&mut i, &mut l, &mut c);
+                while i < text.len() && text[i] != b'"' {
+                    if text[i] == b'\\' && i + 1 < text.len() {
+                        step(&mut i, &mut l, &mut c);
+                    }
+                    step(&mut i, &mut l, &mut c);
+                }
+                let word = String::from_utf8_lossy(&text[start..i.min(text.len())]).to_string();
+                if i < text.len() {
+                    step(&mut i, &mut l, &mut c);
+                }
+                if expect_key && levels.last().is_some_and(|v| v.1 == 0) {
+                    key = Some(word);
+                    expect_key = false;
+                }
+            }
+            b'#' if expect_key => {
+                // A directive line (#include ...): not an entry.
+                while i < text.len() && text[i] != b'\n' {
+                    step(&mut i, &mut l, &mut c);
+                }
+            }
+            b'{' => {
+                let inside_list = levels.last().is_some_and(|v| v.1 > 0);
+                levels.push((key.take(), 0, inside_list));
+                expect_key = true;
+                step(&mut i, &mut l, &mut c);
+            }
+            b'}' => {
+                key = None;
+                if levels.len() > 1 {
+                    if let Some((k, _, true)) = levels.pop() {
+                        key = k;
+                    }
+                }
+                expect_key = levels.last().is_some_and(|v| v.1 == 0);
+                step(&mut i, &mut l, &mut c);
+            }
+            b'(' | b'[' => {
+                if let Some(v) = levels.last_mut() {
+                    v.1 += 1;
+                }
+                expect_key = false;
+                step(&mut i, &mut l, &mut c);
+            }
+            b')' | b']' => {
+                if let Some(v) = levels.last_mut() {
+                    v.1 = v.1.saturating_sub(1);
+                }
+                step(&mut i, &mut l, &mut c);
+            }
+            b';' => {
+                if levels.last().is_some_and(|v| v.1 == 0) {
+                    key = None;
+                    expect_key = true;
+                }
+                step(&mut i, &mut l, &mut c);
+            }
+            b if b.is_ascii_whitespace() => step(&mut i, &mut l, &mut c),
+            _ => {
+                let start = i;
+                while i < text.len()
+                    && !text[i].is_ascii_whitespace()
+                    && !matches!(
+                        text[i],
+                        b'{' | b'}' | b'(' | b')' | b'[' | b']' | b';' | b'"'
+                    )
+                    && !at_or_past(l, c)
+                {
+                    if text[i] == b'/' && matches!(text.get(i + 1), Some(b'/' | b'*')) {
+                        break;
+                    }
+                    step(&mut i, &mut l, &mut c);
+                }
+                if i == start {
+                    step(&mut i, &mut l, &mut c);
+                    continue;
+                }
+                if expect_key && levels.last().is_some_and(|v| v.1 == 0) {
+                    key = Some(String::from_utf8_lossy(&text[start..i]).to_string());
+                    expect_key = false;
+                }
+            }
+        }
+    }
+    let parts: Vec<String> = levels.into_iter().filter_map(|v| v.0).chain(key).collect();
+    (!parts.is_empty()).then(|| parts.join("/"))
+}
+
+/// A syntax error of `file` (whose text is `text`) with the key path of
+/// its place put before the message (`beams/fibre/geometry/start: ...`).
+pub fn with_entry_path(e: FoamError, text: &[u8]) -> FoamError {
+    match e {
+        FoamError::Syntax {
+            file,
+            line,
+            col,
+            msg,
+        } => {
+            let msg = match entry_path_at(text, line, col) {
+                Some(p) if !msg.starts_with(&p) => format!("{p}: {msg}"),
+                _ => msg,
+            };
+            FoamError::Syntax {
+                file,
+                line,
+                col,
+                msg,
+            }
+        }
+        other => other,
+    }
+}
+
 // ----- tagged choices ----------------------------------------------------
 
 /// The struct name by which [`deserialize_tagged`] asks this deserializer
@@ -1755,6 +1916,38 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("length 2"), "{e}");
+    }
+
+    #[test]
+    fn syntax_errors_get_the_entry_path_of_their_place() {
+        let text = b"FoamFile { version 2.0; }\n// c { d\nbeams\n{\n    fibre\n    {\n        geometry { type line; start (1 2 /* ( */ 3); \"end\" 3(1 2); }\n        dirichlet ( { node 0; dofs (x); } );\n    }\n}\nrest 1;\n";
+        let at = |needle: &str| {
+            let s = std::str::from_utf8(text).unwrap();
+            let k = s.find(needle).unwrap();
+            let line = s[..k].matches('\n').count() as u32 + 1;
+            let col = (k - s[..k].rfind('\n').map_or(0, |j| j + 1)) as u32 + 1;
+            entry_path_at(text, line, col)
+        };
+        assert_eq!(at("3(1 2)").as_deref(), Some("beams/fibre/geometry/end"));
+        assert_eq!(at("3);").as_deref(), Some("beams/fibre/geometry/start"));
+        assert_eq!(at("line;").as_deref(), Some("beams/fibre/geometry/type"));
+        assert_eq!(at("(x)").as_deref(), Some("beams/fibre/dirichlet/dofs"));
+        assert_eq!(at(");\n    }").as_deref(), Some("beams/fibre/dirichlet"));
+        assert_eq!(at("1;\n").as_deref(), Some("rest"));
+        // At the start of a key, the key is not read yet.
+        assert_eq!(at("fibre").as_deref(), Some("beams"));
+        assert_eq!(at("beams"), None);
+        let e = FoamError::Syntax {
+            file: "f".into(),
+            line: 7,
+            col: 60,
+            msg: "bad".into(),
+        };
+        let e = with_entry_path(e, text);
+        assert!(
+            e.to_string().starts_with("f:7:60: beams/fibre/geometry"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -61,7 +61,10 @@ pub fn read_file_with(path: impl AsRef<Path>, opts: &ParseOptions) -> Result<Foa
             file: path.to_path_buf(),
         });
     }
-    parse_bytes(&bytes, path, opts)
+    parse_bytes(&bytes, path, opts).map_err(|e| match e.file() == path {
+        true => de::with_entry_path(e, &bytes),
+        false => e,
+    })
 }
 
 /// Parses dictionary text as if read from `path` (which locates includes

@@ -387,12 +387,11 @@ fn write_numeric(n: &NumList, out: &mut String, counted: Count) {
     out.reserve(n.values.len() * 12);
     // A float list whose values are all integral keeps its ".0"s, or it
     // would read back as an integer list.
-    let num: fn(f64, &mut String) =
-        if !n.integer && n.values.iter().all(|x| x.fract() == 0.0) {
-            write_float
-        } else {
-            write_num
-        };
+    let num: fn(f64, &mut String) = if !n.integer && n.values.iter().all(|x| x.fract() == 0.0) {
+        write_float
+    } else {
+        write_num
+    };
     out.push('(');
     if long {
         out.push('\n');

@@ -706,9 +706,27 @@ fn read_faces(
 
 /// OpenFOAM v1912's polyPatch types (blockMesh refuses any other).
 const POLY_PATCH_TYPES: &[&str] = &[
-    "patch", "wall", "empty", "symmetry", "symmetryPlane", "wedge", "cyclic", "cyclicAMI", "cyclicACMI",
-    "cyclicPeriodicAMI", "cyclicRepeatAMI", "cyclicSlip", "nonuniformTransformCyclic", "oldCyclic", "processor",
-    "processorCyclic", "mappedPatch", "mappedWall", "mappedVariableThicknessWall", "overset", "regionCoupledAMI",
+    "patch",
+    "wall",
+    "empty",
+    "symmetry",
+    "symmetryPlane",
+    "wedge",
+    "cyclic",
+    "cyclicAMI",
+    "cyclicACMI",
+    "cyclicPeriodicAMI",
+    "cyclicRepeatAMI",
+    "cyclicSlip",
+    "nonuniformTransformCyclic",
+    "oldCyclic",
+    "processor",
+    "processorCyclic",
+    "mappedPatch",
+    "mappedWall",
+    "mappedVariableThicknessWall",
+    "overset",
+    "regionCoupledAMI",
     "regionCoupledWall",
 ];
 
@@ -755,7 +773,10 @@ fn read_boundary(
             return Err(cx.invalid(
                 span,
                 &format!("{entry}/type"),
-                format!("unknown patch type '{kind}' (OpenFOAM knows {})", POLY_PATCH_TYPES.join(", ")),
+                format!(
+                    "unknown patch type '{kind}' (OpenFOAM knows {})",
+                    POLY_PATCH_TYPES.join(", ")
+                ),
             ));
         }
         let faces_entry = format!("{entry}/faces");
