@@ -44,7 +44,9 @@ use thiserror::Error;
 
 use super::aitken::Aitken;
 use super::config::{Acceleration, Algorithm, BeamForceWeighting, CouplingConfig};
-use super::coupler::{ConstraintNorms, Coupler, CouplingError, GeometryStats};
+use super::coupler::{
+    ConstraintNorms, Coupler, CouplingError, Coverage, CoverageState, GeometryStats,
+};
 use super::quasi_newton::InterfaceQuasiNewton;
 use crate::beam::config::{Analysis, BeamModel};
 use crate::beam::system::ExternalHook;
@@ -69,6 +71,19 @@ pub enum StepError {
         "a prescribed flow drives the beams only: use `coupling {{ algorithm fluidToBeam; }}`"
     )]
     PrescribedNeedsFluidToBeam,
+    #[error(
+        "coupling: fluidToBeam fixed point did not converge at t = {time:e}: {iterations} iterations, \
+         last residual {residual:e} > tolerance {tolerance:e}; residual history {history:?} \
+         (raise coupling/maxIterations, lower deltaT, or accept such steps with a warning: \
+         `coupling {{ acceptUnconverged yes; }}`)"
+    )]
+    FixedPointNotConverged {
+        time: f64,
+        iterations: usize,
+        residual: f64,
+        tolerance: f64,
+        history: Vec<f64>,
+    },
 }
 
 /// A flow that carries the beams in fluidToBeam: advanced once per step,
@@ -114,6 +129,9 @@ pub struct CouplingStepReport {
     pub t_beam: f64,
     /// The constraint at t_{n+1}.
     pub constraint: ConstraintNorms,
+    /// Beams that began to leave, left entirely, or came back into the
+    /// fluid mesh in this step (one line each, also printed on stderr).
+    pub coverage_notes: Vec<String>,
 }
 
 /// Advances the beams by one step of `dt` with a force hook: a generalized-
@@ -184,6 +202,10 @@ impl Accelerator {
     }
 }
 
+fn all_finite(v: &[Vector3<f64>]) -> bool {
+    v.iter().all(|v| v.iter().all(|x| x.is_finite()))
+}
+
 /// The state a one-way coupling carries from step to step.
 #[derive(Clone, Debug)]
 pub struct OneWayCoupling {
@@ -194,6 +216,8 @@ pub struct OneWayCoupling {
     beam_old: Option<Vec<f64>>,
     /// The fixed point's acceleration, kept across steps.
     accelerator: Option<Accelerator>,
+    /// How much of every beam the mesh held after the last step.
+    coverage: Option<Vec<Coverage>>,
 }
 
 impl OneWayCoupling {
@@ -203,6 +227,7 @@ impl OneWayCoupling {
             fluid_old: None,
             beam_old: None,
             accelerator: None,
+            coverage: None,
         }
     }
 
@@ -240,16 +265,56 @@ impl OneWayCoupling {
     ) -> Result<CouplingStepReport, StepError> {
         let saved = beams.system.state().clone();
         let saved_fluid = fluid.state().clone();
-        let out = match self.config.algorithm {
+        self.coverage.get_or_insert_with(|| coupler.coverage());
+        let mut out = match self.config.algorithm {
             Algorithm::BeamToFluid => self.beam_to_fluid(fluid, beams, coupler, bins, dt),
             Algorithm::FluidToBeam => self.fluid_to_beam(fluid, beams, coupler, bins, dt),
             Algorithm::TwoWay => self.two_way(fluid, beams, coupler, bins, dt),
         };
-        if out.is_err() {
-            beams.system.set_state(saved);
-            fluid.restore(saved_fluid)?;
+        match &mut out {
+            Ok(rep) => rep.coverage_notes = self.coverage_changes(coupler, beams),
+            Err(_) => {
+                beams.system.set_state(saved);
+                fluid.restore(saved_fluid)?;
+            }
         }
         out
+    }
+
+    /// Notes for the beams whose coverage changed (inside / partly /
+    /// entirely outside the mesh) since the last step; printed on stderr.
+    fn coverage_changes(&mut self, coupler: &Coupler, beams: &BeamModel) -> Vec<String> {
+        let now = coupler.coverage();
+        let t = beams.system.state().time;
+        let old = self.coverage.replace(now.clone()).unwrap_or_default();
+        let mut notes = Vec::new();
+        for c in &now {
+            let was = old
+                .iter()
+                .find(|o| o.beam == c.beam)
+                .map_or(CoverageState::Inside, |o| o.state());
+            let what = match (was, c.state()) {
+                (a, b) if a == b => continue,
+                (CoverageState::Inside, CoverageState::Partly) => "began to leave the fluid mesh",
+                (_, CoverageState::Outside) => {
+                    "has left the fluid mesh entirely: it is no longer coupled"
+                }
+                (CoverageState::Outside, CoverageState::Partly) => "came back into the fluid mesh",
+                (_, CoverageState::Partly) => "is partly outside the fluid mesh",
+                (_, CoverageState::Inside) => {
+                    "is inside the fluid mesh again, coupled over its length"
+                }
+            };
+            let note = format!(
+                "t = {}: beam '{}' {what}: {} the fluid mesh",
+                super::coupler::round_sig(t),
+                c.beam,
+                c.outside_text()
+            );
+            eprintln!("fbi: {note}");
+            notes.push(note);
+        }
+        notes
     }
 
     fn beam_to_fluid(
@@ -289,7 +354,7 @@ impl OneWayCoupling {
         rep.geometry
             .add(&coupler.update(fluid.mesh(), bins, &beams.system, state)?);
         let vb = coupler.to_vectors(&state.v);
-        if vb.iter().any(|v| !v.iter().all(|x| x.is_finite())) {
+        if !all_finite(&vb) {
             return Err(StepError::NonFinite {
                 what: "beam velocity",
             });
@@ -306,6 +371,11 @@ impl OneWayCoupling {
         rep.t_fluid = t.elapsed().as_secs_f64();
         rep.fluid = Some(fs);
         let uf = fluid.velocities();
+        if !all_finite(&uf) {
+            return Err(StepError::NonFinite {
+                what: "fluid velocity",
+            });
+        }
         let g = coupler.matrices().fluid_residual(&uf, &vb);
         rep.constraint = coupler.constraint(&uf, &vb);
         if !rep.constraint.force_l2.is_finite() {
@@ -332,9 +402,11 @@ impl OneWayCoupling {
             return Err(StepError::PrescribedNeedsFluidToBeam);
         }
         let saved = beams.system.state().clone();
-        let out = self.fluid_to_beam(flow, beams, coupler, bins, dt);
-        if out.is_err() {
-            beams.system.set_state(saved);
+        self.coverage.get_or_insert_with(|| coupler.coverage());
+        let mut out = self.fluid_to_beam(flow, beams, coupler, bins, dt);
+        match &mut out {
+            Ok(rep) => rep.coverage_notes = self.coverage_changes(coupler, beams),
+            Err(_) => beams.system.set_state(saved),
         }
         out
     }
@@ -455,6 +527,15 @@ impl OneWayCoupling {
             }
         }
         self.accelerator = Some(aitken);
+        if !rep.converged && !self.config.accept_unconverged {
+            return Err(StepError::FixedPointNotConverged {
+                time: saved.time + dt,
+                iterations: rep.iterations,
+                residual: rep.residuals.last().copied().unwrap_or(f64::NAN),
+                tolerance: self.config.tolerance,
+                history: rep.residuals.clone(),
+            });
+        }
         let state = beams.system.state();
         let vb = coupler.to_vectors(&state.v);
         self.fluid_old = Some(coupler.matrices().fluid_residual(&uf, &vb));
@@ -484,6 +565,11 @@ impl OneWayCoupling {
         rep.fluid = fluid.advance_flow(dt)?;
         rep.t_fluid = t.elapsed().as_secs_f64();
         let uf = fluid.nodal_velocities();
+        if !all_finite(&uf) {
+            return Err(StepError::NonFinite {
+                what: "fluid velocity",
+            });
+        }
         let w = self.force_weight(beams);
         let old: Vec<f64> = self
             .beam_old
@@ -519,6 +605,15 @@ impl OneWayCoupling {
             }
         }
         self.accelerator = Some(aitken);
+        if !rep.converged && !self.config.accept_unconverged {
+            return Err(StepError::FixedPointNotConverged {
+                time: saved.time + dt,
+                iterations: rep.iterations,
+                residual: rep.residuals.last().copied().unwrap_or(f64::NAN),
+                tolerance: self.config.tolerance,
+                history: rep.residuals.clone(),
+            });
+        }
         let state = beams.system.state();
         self.beam_old = Some(coupler.beam_force(&uf, &state.v));
         rep.constraint = coupler.constraint(&uf, &coupler.to_vectors(&state.v));

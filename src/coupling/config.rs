@@ -16,8 +16,15 @@
 //!     acceleration iqnIls;        // aitken | iqnIls (default: iqnIls for twoWay)
 //!     reuseSteps  0;              // iqnIls: columns kept from earlier steps
 //!     beamForceWeighting endOfStep;   // endOfStep | genAlpha
+//!     acceptUnconverged no;       // yes: an unconverged fixed point is a warning
 //! }
 //! ```
+//!
+//! A fluidToBeam fixed point that has not met `tolerance` after
+//! `maxIterations` fails the step (the run stops with step, time, iteration
+//! count and residual history, the last good state written); with
+//! `acceptUnconverged yes;` the step is accepted instead, reported on stderr
+//! and as `coupling_converged 0` in monitor.csv.
 
 use serde::Deserialize;
 
@@ -93,6 +100,10 @@ pub struct CouplingConfig {
     pub reuse_steps: usize,
     /// Time weighting of the force on dynamic beams. Default endOfStep.
     pub beam_force_weighting: BeamForceWeighting,
+    /// Accept a fluidToBeam fixed point that reached `max_iterations`
+    /// without meeting `tolerance` (with a warning) instead of failing the
+    /// step. Default off.
+    pub accept_unconverged: bool,
 }
 
 impl Default for CouplingConfig {
@@ -109,6 +120,7 @@ impl Default for CouplingConfig {
             acceleration: None,
             reuse_steps: 0,
             beam_force_weighting: BeamForceWeighting::EndOfStep,
+            accept_unconverged: false,
         }
     }
 }

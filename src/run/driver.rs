@@ -118,6 +118,9 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
     let out = case.join("fbi/native");
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let (dt, n_steps) = time_steps(&scene, opts)?;
+    for w in setup_warnings(&scene) {
+        eprintln!("fbi: warning: {w}");
+    }
     let header = columns(&scene, &StepRecord::default());
     let names: Vec<&str> = header.iter().map(|c| c.0.as_str()).collect();
     let mut prof = initial_profile(&scene);
@@ -604,6 +607,24 @@ fn record_coupled(rec: &mut StepRecord, r: CouplingStepReport, mismatch: impl Fn
     rec.coupling = Some(r);
 }
 
+/// What a run should know before it starts: beams partly or entirely
+/// outside the fluid mesh (not coupled there), unconverged fixed points
+/// accepted.
+fn setup_warnings(scene: &Scene) -> Vec<String> {
+    let Some(c) = &scene.coupling else {
+        return Vec::new();
+    };
+    let mut w = crate::coupling::coverage_warnings(&c.coupler.coverage());
+    let cfg = c.algorithm.config();
+    if cfg.accept_unconverged && cfg.algorithm != crate::coupling::config::Algorithm::BeamToFluid {
+        w.push(format!(
+            "coupling/acceptUnconverged: a fixed point still above tolerance {:e} after {} iterations is accepted (coupling_converged = 0 in monitor.csv)",
+            cfg.tolerance, cfg.max_iterations
+        ));
+    }
+    w
+}
+
 /// The monitor row of a record as (column, value); the names depend only
 /// on the scene.
 fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
@@ -611,11 +632,7 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
     let push = |c: &mut Vec<(String, f64)>, n: &str, v: f64| c.push((n.to_string(), v));
     if let Some(f) = &scene.fluid {
         let max_u = if r.step > 0 {
-            f.solver
-                .velocities()
-                .iter()
-                .map(|v| v.norm())
-                .fold(0.0, f64::max)
+            max_norm(&f.solver.velocities())
         } else {
             0.0
         };
@@ -634,13 +651,7 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
         );
     }
     if let Some(f) = &scene.flow {
-        let max_u = f
-            .flow
-            .velocities()
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, f64::max);
-        push(&mut c, "max_u", max_u);
+        push(&mut c, "max_u", max_norm(f.flow.velocities()));
     }
     if let Some(b) = &scene.beams {
         let sys = &b.model.system;
@@ -684,6 +695,7 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
             ("beams_searched", g.searched as f64),
             ("beams_reused", g.reused as f64),
             ("uncovered_length", g.uncovered_length),
+            ("coupled_length", g.coupled_length),
             ("t_search", g.t_search),
             ("t_segment", g.t_segment),
             ("t_integrate", g.t_integrate),
@@ -722,6 +734,18 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
         }
     }
     c
+}
+
+/// The largest |v|, NaN when any component is NaN (`f64::max` would drop
+/// it and hide a broken field in the monitor).
+fn max_norm(v: &[nalgebra::Vector3<f64>]) -> f64 {
+    v.iter().map(|v| v.norm()).fold(0.0, |m, x| {
+        if m.is_nan() || x.is_nan() {
+            f64::NAN
+        } else {
+            m.max(x)
+        }
+    })
 }
 
 /// Whether step `step` at `t` is a write time of the case's schedule
@@ -828,4 +852,22 @@ fn write_flow_vtu(
         &[crate::output::Field::vector("U", &u)],
         &[],
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+
+    #[test]
+    fn max_norm_propagates_nan_wherever_it_is() {
+        let v = |x: f64| Vector3::new(x, 0.0, 0.0);
+        assert_eq!(super::max_norm(&[v(1.0), v(-3.0), v(2.0)]), 3.0);
+        assert_eq!(super::max_norm(&[]), 0.0);
+        for k in 0..3 {
+            let mut a = vec![v(1.0), v(2.0), v(0.5)];
+            a[k].y = f64::NAN;
+            assert!(super::max_norm(&a).is_nan(), "NaN at {k} hidden");
+        }
+        assert_eq!(super::max_norm(&[v(f64::INFINITY), v(1.0)]), f64::INFINITY);
+    }
 }
