@@ -69,7 +69,15 @@ fn table_ramped_inlet_and_mass_balance() {
         params(),
     );
     let st = s.step(0.1).unwrap();
-    assert!(st.newton_iterations >= 1 && st.residuals.len() == st.newton_iterations + 1);
+    // One residual per assembled iterate: the last iterate's too when the
+    // residual test ends the step, not when the step-relative velocity
+    // test (NewtonParams::step_tol, from the second update on) does.
+    assert!(
+        st.newton_iterations >= 1
+            && (st.residuals.len() == st.newton_iterations + 1
+                || (st.newton_iterations >= 2 && st.residuals.len() == st.newton_iterations)),
+        "{st:?}"
+    );
     // Inlet nodes (interior of the inlet face: x = 0, y = z = 0.5) carry 0.5.
     let n = s
         .mesh()

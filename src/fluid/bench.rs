@@ -53,6 +53,7 @@ pub fn baseline() -> Strategy {
             jacobian: JacobianUpdate::EveryIteration,
             forcing_max: 0.0,
             extrapolate: false,
+            step_tol: 0.0,
             ..Default::default()
         },
     }
@@ -258,10 +259,19 @@ pub fn bench_fluid_step() -> anyhow::Result<Report> {
     if large() {
         configs = vec![(32, 4)];
     }
+    // Experiments: `FBI_FLUID_BENCH_N=16` (one size, 6 steps), and
+    // `FBI_FLUID_BENCH_DEFAULT_ONLY=1` (no former-solver run).
+    if let Some(n) = std::env::var("FBI_FLUID_BENCH_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        configs = vec![(n, if n >= 32 { 4 } else { 6 })];
+    }
+    let default_only = std::env::var("FBI_FLUID_BENCH_DEFAULT_ONLY").is_ok_and(|v| v == "1");
     for (n, steps) in configs {
         let mut pair = Vec::new();
         // The former solver at 96x32x32 costs minutes per step: new only there.
-        let strategies = if n >= 32 {
+        let strategies = if n >= 32 || default_only {
             vec![default_strategy()]
         } else {
             vec![baseline(), default_strategy()]
@@ -342,6 +352,7 @@ pub fn bench_fluid_linearisation() -> anyhow::Result<Report> {
             extrapolate: false,
             rtol: 1e-12,
             atol: 1e-14,
+            step_tol: 0.0,
             ..Default::default()
         },
     };
@@ -375,12 +386,19 @@ pub fn bench_fluid_linearisation() -> anyhow::Result<Report> {
         ),
     ];
     let mut runs = Vec::new();
-    let configs: &[(usize, usize)] = if large() {
-        &[(16, 20)]
+    let mut configs: Vec<(usize, usize)> = if large() {
+        vec![(16, 20)]
     } else {
-        &[(8, 40), (16, 10)]
+        vec![(8, 40), (16, 10)]
     };
-    for &(n, steps) in configs {
+    // Experiments: `FBI_FLUID_BENCH_N=8` runs one size.
+    if let Some(n) = std::env::var("FBI_FLUID_BENCH_N")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+    {
+        configs.retain(|c| c.0 == n);
+    }
+    for &(n, steps) in &configs {
         let reference = step_run(n, &tight, steps)?;
         for s in &strategies {
             let run = step_run(n, s, steps)?;

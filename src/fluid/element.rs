@@ -52,6 +52,9 @@ pub(crate) struct KernelParams {
     pub grad_div: bool,
     /// Full Newton linearisation (else Picard: convective velocity frozen).
     pub newton: bool,
+    /// The convective term rho (u . grad) u (else unsteady Stokes: the
+    /// equations are linear, SUPG vanishes and tau uses |u| = 0).
+    pub convection: bool,
 }
 
 /// Nodal data of one element, dof order `4 a + c`.
@@ -326,7 +329,14 @@ pub(crate) fn element_kernel_with(
                 }
             }
         }
-        let speed = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+        let speed = if p.convection {
+            (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt()
+        } else {
+            0.0
+        };
+        // Without convection the advective velocity is zero (Stokes).
+        let cv = if p.convection { 1.0 } else { 0.0 };
+        let newton = p.newton && p.convection;
         let (tau_m, tau_c) = tau(rho, mu, sigma, h, speed);
         let tau_m_supg = if p.supg { tau_m } else { 0.0 };
         let tau_p = if p.pspg { tau_m / rho } else { 0.0 };
@@ -337,15 +347,15 @@ pub(crate) fn element_kernel_with(
         let mut gal = [0.0; 3];
         let mut rm = [0.0; 3];
         for i in 0..3 {
-            let conv = rho * (gu[i][0] * u[0] + gu[i][1] * u[1] + gu[i][2] * u[2]);
-            let conv_o = rho * (guo[i][0] * uo[0] + guo[i][1] * uo[1] + guo[i][2] * uo[2]);
+            let conv = cv * rho * (gu[i][0] * u[0] + gu[i][1] * u[1] + gu[i][2] * u[2]);
+            let conv_o = cv * rho * (guo[i][0] * uo[0] + guo[i][1] * uo[1] + guo[i][2] * uo[2]);
             gal[i] = rdt * (u[i] - uo[i]) + th * (conv - f[i]) + (1.0 - th) * (conv_o - fo[i]);
             rm[i] = gal[i] + gp[i];
         }
         let div = gu[0][0] + gu[1][1] + gu[2][2];
         let mut adv = [0.0; 8];
         for l in 0..8 {
-            adv[l] = u[0] * dx[l][0] + u[1] * dx[l][1] + u[2] * dx[l][2];
+            adv[l] = cv * (u[0] * dx[l][0] + u[1] * dx[l][1] + u[2] * dx[l][2]);
         }
         for l in 0..8 {
             for i in 0..3 {
@@ -366,7 +376,7 @@ pub(crate) fn element_kernel_with(
         for bn in 0..8 {
             // dRM_i/du_bj = mb delta_ij + (Newton) tr N_b G_ij
             let mb = rdt * n[bn] + tr * adv[bn];
-            let gb = if p.newton { tr * n[bn] } else { 0.0 };
+            let gb = if newton { tr * n[bn] } else { 0.0 };
             for an in 0..8 {
                 let lap = dx[an][0] * dx[bn][0] + dx[an][1] * dx[bn][1] + dx[an][2] * dx[bn][2];
                 let sa = tau_m_supg * adv[an];
@@ -378,7 +388,7 @@ pub(crate) fn element_kernel_with(
                         if i == j {
                             v += th * mu * lap;
                         }
-                        if p.newton {
+                        if newton {
                             v += tau_m_supg * n[bn] * dx[an][j] * rm[i];
                         }
                         row[4 * bn + j] += w * v;
@@ -443,6 +453,7 @@ mod tests {
             pspg: true,
             grad_div: true,
             newton: true,
+            convection: true,
         };
         let e = sample_element();
         let mut r0 = [0.0; 32];
@@ -481,6 +492,7 @@ mod tests {
             pspg: true,
             grad_div: false,
             newton: true,
+            convection: true,
         };
         let e = sample_element();
         let mut r0 = [0.0; 32];

@@ -148,6 +148,10 @@ pub(crate) struct BlockFgmres {
     ilu: Option<Ilu0>,
     ilu_factored: bool,
     fallback: bool,
+    /// Block (4 x 4) copy of the matrix for the Krylov SpMV, and whether
+    /// it holds the current values.
+    bsr: Option<crate::linalg::Bsr4>,
+    bsr_current: bool,
 }
 
 impl LinearSolver {
@@ -192,6 +196,8 @@ impl LinearSolver {
                 ilu: None,
                 ilu_factored: false,
                 fallback: false,
+                bsr: None,
+                bsr_current: false,
             })),
             LinearSolverKind::Auto => unreachable!(),
         }
@@ -223,7 +229,10 @@ impl LinearSolver {
         match self {
             LinearSolver::Direct { lu, .. } => *lu = None,
             LinearSolver::Gmres { factored, .. } => *factored = false,
-            LinearSolver::Block(b) => b.ilu_factored = false,
+            LinearSolver::Block(b) => {
+                b.ilu_factored = false;
+                b.bsr_current = false;
+            }
         }
     }
 
@@ -451,9 +460,22 @@ impl BlockFgmres {
             rebuilt = true;
         }
         let t1 = std::time::Instant::now();
+        if self.bsr.is_none() {
+            self.bsr = crate::linalg::Bsr4::from_csr(m);
+            self.bsr_current = true;
+        } else if !self.bsr_current {
+            if let Some(bsr) = &mut self.bsr {
+                bsr.refill(m);
+            }
+            self.bsr_current = true;
+        }
+        let op: &dyn crate::linalg::LinearOperator = match &self.bsr {
+            Some(bsr) => bsr,
+            None => m,
+        };
         x.iter_mut().for_each(|v| *v = 0.0);
         let pre = self.pre.as_ref().expect("built above");
-        let mut result = fgmres(m, pre, b, x, &params);
+        let mut result = fgmres(op, pre, b, x, &params);
         let mut iterations = 0;
         let mut retry_setup = 0.0;
         if result.is_err() && !rebuilt {
@@ -468,7 +490,11 @@ impl BlockFgmres {
             retry_setup = t0.elapsed().as_secs_f64();
             rebuilt = true;
             x.iter_mut().for_each(|v| *v = 0.0);
-            result = fgmres(m, self.pre.as_ref().expect("built"), b, x, &params);
+            let op: &dyn crate::linalg::LinearOperator = match &self.bsr {
+                Some(bsr) => bsr,
+                None => m,
+            };
+            result = fgmres(op, self.pre.as_ref().expect("built"), b, x, &params);
         }
         if result.is_err() {
             self.fallback = true;

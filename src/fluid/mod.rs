@@ -9,7 +9,8 @@
 //! Stages: [`bc`] (typed boundary conditions and time functions),
 //! `element` (the kernel and the stabilisation parameters, documented
 //! there), `sparse` (pattern, scatter map, colouring), [`linear`] (LU,
-//! ILU(0)-GMRES), [`solver`] (the time stepper), [`verify`] (Ethier–Steinman,
+//! ILU(0)-GMRES), [`settings`] (the case's `nativeFluid` switches),
+//! [`solver`] (the time stepper), [`verify`] (Ethier–Steinman,
 //! duct flow, slip flux, the step benchmark).
 //!
 //! ```
@@ -41,6 +42,7 @@ pub mod bench;
 mod element;
 pub mod exact;
 pub mod linear;
+pub mod settings;
 pub mod solver;
 mod sparse;
 pub mod verify;
@@ -48,6 +50,7 @@ pub mod verify;
 pub use bc::{FluidBcs, PatchBc, PressureReference, TimeFunction, TimeFunctionError, VelocityBc};
 pub use element::tau;
 pub use linear::{LinearError, LinearSolverKind, DEFAULT_BLOCK_FGMRES, DEFAULT_GMRES};
+pub use settings::NativeFluidSettings;
 pub use solver::{
     BodyForce, CouplingHook, CouplingTerms, FluidParams, FluidSolver, FluidState, HookContext,
     JacobianUpdate, NewtonParams, NoCoupling, Stabilisation, StepProfile, StepStats,

@@ -80,6 +80,21 @@ pub struct NewtonParams {
     pub atol: f64,
     /// Also converged when the update satisfies |dx|_inf <= increment_tol |x|_inf. Default 1e-11.
     pub increment_tol: f64,
+    /// Step-relative velocity tolerance of a time step (0 disables): also
+    /// converged when the estimated velocity error of the iterate,
+    /// `q / (1 - q) |du_k|_inf` (`du_k` the velocity part of the update
+    /// k >= 1, `q = |du_k| / |du_{k-1}|` the contraction measured in this
+    /// step), is at most `step_tol |u^{k+1} - u_n|_inf`, the velocity change
+    /// of the step (Hairer & Wanner's stopping rule for simplified Newton,
+    /// IV.8). The nonlinear error then stays a fraction `step_tol` of what
+    /// one step changes, far below the time discretisation error, without
+    /// solving to an absolute residual the extrapolated start already
+    /// nearly meets; the first solve of such a step stops at relative
+    /// residual `forcing_max`, later ones at `10 forcing_max`. Default 1e-5
+    /// (1e-4 let the obstacle at 24x8x8 drift 1.4e-6 max |u| from exact
+    /// Newton in 3 steps; 1e-5 keeps it below 1e-6 at an occasional third
+    /// iteration).
+    pub step_tol: f64,
     /// The first this many iterations of a step use Picard (frozen convective
     /// velocity) linearisation. Default 0.
     pub picard_iterations: usize,
@@ -90,13 +105,16 @@ pub struct NewtonParams {
     /// Inexact Newton: upper bound of the relative linear tolerance (forcing
     /// term) of an iterative solve, `eta_k = max(0.5 target / |r_k|,
     /// min(forcing_max, 0.9 (|r_k| / |r_{k-1}|)^2))` (Eisenstat–Walker
-    /// choice 2; `eta_0 = forcing_max`), never below the solver's own rtol.
-    /// 0 solves every system to the solver's rtol. Default 1e-3.
+    /// choice 2; `eta_0 = forcing_max`), never below the solver's own rtol;
+    /// with [`NewtonParams::step_tol`] (transient steps) `eta_0 =
+    /// forcing_max`, `eta_k = 10 forcing_max`. 0 solves every system to the solver's rtol. Default
+    /// 1e-4.
     pub forcing_max: f64,
     /// Start Newton from the linear extrapolation `u_n + dt/dt_{n-1} (u_n -
-    /// u_{n-1})` instead of `u_n` (Dirichlet data replaced). Default false:
-    /// with the relative Newton tolerance a better start only tightens the
-    /// absolute target; it pays with [`NewtonParams::fixed_iterations`].
+    /// u_{n-1})` instead of `u_n` (Dirichlet data replaced). Default true:
+    /// with [`NewtonParams::step_tol`] a better start means fewer linear
+    /// iterations (with the relative residual test alone it would only
+    /// tighten the absolute target).
     pub extrapolate: bool,
     /// `Some(k)`: do exactly k linear solves per step and accept the result
     /// without a convergence test (a semi-implicit scheme; k = 1 with
@@ -134,11 +152,12 @@ impl Default for NewtonParams {
             rtol: 1e-8,
             atol: 1e-13,
             increment_tol: 1e-11,
+            step_tol: 1e-5,
             picard_iterations: 0,
             divergence_factor: 1e8,
             jacobian: JacobianUpdate::default(),
-            forcing_max: 1e-3,
-            extrapolate: false,
+            forcing_max: 1e-4,
+            extrapolate: true,
             fixed_iterations: None,
         }
     }
@@ -156,6 +175,13 @@ pub struct FluidParams {
     pub theta: f64,
     /// Body force density. Default none.
     pub body_force: BodyForce,
+    /// The convective term `rho (u . grad) u`. Default true; false solves
+    /// the (unsteady) Stokes equations, which are linear: every step (and
+    /// steady solve) is then one linear solve to the linear solver's own
+    /// tolerance, with no further Newton iteration (the coupling terms
+    /// must be linear in the fluid unknowns, as the penalty terms are;
+    /// [`NewtonParams::fixed_iterations`] `Some(k)` asks for k solves).
+    pub convection: bool,
     pub stabilisation: Stabilisation,
     pub newton: NewtonParams,
     /// Linear solver; `Auto` picks LU for small and block-preconditioned
@@ -170,6 +196,7 @@ impl Default for FluidParams {
             mu: 1e-2,
             theta: 1.0,
             body_force: BodyForce::None,
+            convection: true,
             stabilisation: Stabilisation::default(),
             newton: NewtonParams::default(),
             linear: LinearSolverKind::Auto,
@@ -386,6 +413,10 @@ pub struct FluidSolver {
     /// The accepted state before the last accepted step and that step's dt
     /// (for the extrapolated start).
     previous: Option<(Vec<f64>, f64)>,
+    /// `previous` of the last few accepted states, keyed by their (step,
+    /// time): a restored state of this run gets its extrapolation back, so
+    /// repeating a step reproduces it.
+    history: Vec<(usize, f64, Vec<f64>, f64)>,
     /// (1/dt, theta) of the Jacobian held in `values`, None when `values`
     /// holds no usable Jacobian; and the steps since it was assembled.
     jacobian_key: Option<(u64, u64)>,
@@ -559,6 +590,7 @@ impl FluidSolver {
             trial: vec![0.0; ndof],
             terms: CouplingTerms::default(),
             previous: None,
+            history: Vec::new(),
             jacobian_key: None,
             jacobian_age: 0,
             jacobian_blocks: Vec::new(),
@@ -620,8 +652,12 @@ impl FluidSolver {
             });
         }
         self.trial.copy_from_slice(&state.dofs);
+        self.previous = self
+            .history
+            .iter()
+            .find(|h| h.0 == state.step && h.1 == state.time)
+            .map(|h| (h.2.clone(), h.3));
         self.state = state;
-        self.previous = None;
         Ok(())
     }
 
@@ -730,6 +766,13 @@ impl FluidSolver {
         self.state.dofs.copy_from_slice(&self.trial);
         self.state.time += dt;
         self.state.step += 1;
+        if let Some((prev, dt)) = &self.previous {
+            if self.history.len() >= 3 {
+                self.history.remove(0);
+            }
+            self.history
+                .push((self.state.step, self.state.time, prev.clone(), *dt));
+        }
     }
 
     /// Solves the steady equations at the current time (no time derivative,
@@ -756,6 +799,7 @@ impl FluidSolver {
             pspg: s.pspg,
             grad_div: s.grad_div,
             newton: true,
+            convection: self.params.convection,
         }
     }
 
@@ -793,12 +837,21 @@ impl FluidSolver {
         if self.jacobian_age > max_age {
             self.jacobian_key = None;
         }
-        let max_it = np.fixed_iterations.unwrap_or(np.max_iterations);
+        // Stokes is linear: one solve to the solver's tolerance is the solution.
+        let linear_problem = !self.params.convection;
+        let fixed_iterations = if linear_problem {
+            Some(np.fixed_iterations.unwrap_or(1))
+        } else {
+            np.fixed_iterations
+        };
+        let max_it = fixed_iterations.unwrap_or(np.max_iterations);
+        let step_test = fixed_iterations.is_none() && np.step_tol > 0.0 && dt.is_finite();
         let mut dx = vec![0.0; self.n_dofs()];
         let mut r0 = None;
         let mut r_prev: Option<f64> = None;
+        let mut du_prev: Option<f64> = None;
         for it in 0..=max_it {
-            if np.fixed_iterations.is_some() && it == max_it {
+            if fixed_iterations.is_some() && it == max_it {
                 return Ok(stats);
             }
             let ctx = HookContext {
@@ -874,7 +927,7 @@ impl FluidSolver {
                 ));
             }
             let target = np.atol.max(np.rtol * r_first);
-            if np.fixed_iterations.is_some() {
+            if fixed_iterations.is_some() {
                 if it == max_it {
                     return Ok(stats);
                 }
@@ -885,8 +938,22 @@ impl FluidSolver {
                 break;
             }
             // Inexact Newton forcing term (see NewtonParams::forcing_max).
-            let loose = if np.fixed_iterations.is_some() {
+            let loose = if linear_problem {
+                0.0
+            } else if fixed_iterations.is_some() {
                 np.forcing_max
+            } else if np.forcing_max > 0.0 && step_test {
+                // The velocity test, not the residual, ends the step. Later
+                // corrections are ~1e-2 of the first (measured on the
+                // obstacle), so a 10x looser relative tolerance still
+                // leaves a smaller error: at 24x8x8 (eta_0, eta_1) = (1e-4,
+                // 1e-4) 35 iterations, error 5.3e-8; (1e-4, 1e-3) 28, 6.5e-8;
+                // (1e-4, 1e-2) 23, 3.1e-7 (relative to exact Newton).
+                if it == 0 {
+                    np.forcing_max
+                } else {
+                    (10.0 * np.forcing_max).min(0.1)
+                }
             } else if np.forcing_max > 0.0 {
                 let ew = match r_prev {
                     None => np.forcing_max,
@@ -929,20 +996,44 @@ impl FluidSolver {
             }
             let mut dmax: f64 = 0.0;
             let mut xmax: f64 = 0.0;
+            // Velocity update and velocity change of the step.
+            let (mut du, mut dstep): (f64, f64) = (0.0, 0.0);
             // f64::max drops NaN, so finiteness is tracked on its own.
             let mut finite = true;
-            for (x, d) in self.trial.iter_mut().zip(&dx) {
+            for (i, ((x, d), xo)) in self
+                .trial
+                .iter_mut()
+                .zip(&dx)
+                .zip(&self.state.dofs)
+                .enumerate()
+            {
                 *x += d;
                 finite &= d.is_finite();
                 dmax = dmax.max(d.abs());
                 xmax = xmax.max(x.abs());
+                if i % NDOF != NDOF - 1 {
+                    du = du.max(d.abs());
+                    dstep = dstep.max((*x - xo).abs());
+                }
             }
             if !finite || !dmax.is_finite() {
                 return Err(self.failure(&stats, "Newton update is not finite"));
             }
             // The increment test is only meaningful for exact solves.
-            if np.fixed_iterations.is_none() && loose == 0.0 && dmax <= np.increment_tol * xmax {
+            if fixed_iterations.is_none() && loose == 0.0 && dmax <= np.increment_tol * xmax {
                 return Ok(stats);
+            }
+            // Step-relative velocity test (transient steps only), from the
+            // second update on: the contraction is measured in this step
+            // (one from an earlier step misleads: measured on the
+            // obstacle, a lagged Jacobian contracts worse as the flow
+            // leaves the state it was assembled at).
+            let q = du_prev.filter(|p| *p > 0.0).map(|p| du / p);
+            du_prev = Some(du);
+            if let Some(q) = q {
+                if step_test && q < 1.0 && q / (1.0 - q) * du <= np.step_tol * dstep {
+                    return Ok(stats);
+                }
             }
         }
         Err(FluidError::NotConverged {

@@ -16,6 +16,7 @@
 
 pub mod amg;
 pub mod bench;
+pub mod bsr;
 pub mod csr;
 mod dense;
 pub mod ilu;
@@ -25,6 +26,7 @@ pub mod smoother;
 pub mod testing;
 
 pub use amg::{Amg, AmgParams, AmgStats, StrengthMeasure};
+pub use bsr::Bsr4;
 pub use csr::{CsrMatrix, CsrRef};
 pub use ilu::Ilu0;
 pub use krylov::{

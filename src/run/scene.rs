@@ -121,12 +121,13 @@ pub fn build_fluid(
     let transport = Transport::read(case)?;
     let start_dir = time_dir(case, control.start_time)?;
     let bcs = read_fluid_bcs(&start_dir, &mesh, transport.rho)?;
-    let params = FluidParams {
+    let mut params = FluidParams {
         rho: transport.rho,
         mu: transport.mu(),
         theta,
         ..Default::default()
     };
+    crate::fluid::NativeFluidSettings::read(case)?.apply(&mut params);
     let mut solver = FluidSolver::new(mesh, params, bcs)?;
     if control.start_time != 0.0 {
         let mut st = solver.state().clone();
