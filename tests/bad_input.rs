@@ -556,9 +556,9 @@ fn table() -> Vec<Bad> {
             "coupling unknown algorithm",
             "obstacle",
             "constant/beamProperties",
-            Replace("algorithm   beamToFluid;", "algorithm   twoWay;"),
-            Of("twoWay"),
-            "twoWay",
+            Replace("algorithm   beamToFluid;", "algorithm   monolithic;"),
+            Of("monolithic"),
+            "monolithic",
         ),
         b(
             "coupling zero gauss points",

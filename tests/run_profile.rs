@@ -90,8 +90,11 @@ fn a_prescribed_flow_carries_the_fibre_like_the_solved_one_without_a_fluid_solve
             "step {k}: {} vs {exact}",
             ug[k]
         );
+        // Newton stops when its error estimate is below step_tol = 1e-5
+        // times the step's velocity change (at most 0.5 * 10 pi * dt).
+        let bound = 1e-5 * 0.5 * 10.0 * std::f64::consts::PI * 0.01;
         assert!(
-            (un[k] - exact).abs() < 1e-7,
+            (un[k] - exact).abs() < bound,
             "step {k}: {} vs {exact}",
             un[k]
         );
