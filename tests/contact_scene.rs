@@ -6,16 +6,11 @@ mod common;
 
 use std::path::Path;
 
-use common::copy_case;
+use common::{copy_case, MonitorCsv};
 use fbi::run::{run_case, RunOptions};
 
 fn last(case: &Path, column: &str) -> f64 {
-    let text = std::fs::read_to_string(case.join("fbi/native/monitor.csv")).unwrap();
-    let mut lines = text.lines();
-    let names: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let k = names.iter().position(|n| *n == column).unwrap();
-    let row = lines.last().unwrap();
-    row.split(',').nth(k).unwrap().parse().unwrap()
+    *MonitorCsv::read(case).column(column).last().unwrap()
 }
 
 fn run(remove_contact: bool) -> (f64, f64, f64) {

@@ -14,27 +14,14 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use common::copy_case;
+use common::{copy_case, set_cells, set_entries, MonitorCsv};
 use fbi::run::{run_case, RunOptions};
 
-fn monitor(case: &Path) -> BTreeMap<String, Vec<f64>> {
-    let text = std::fs::read_to_string(case.join("fbi/native/monitor.csv")).unwrap();
-    let mut lines = text.lines();
-    let names: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    let mut cols: BTreeMap<String, Vec<f64>> =
-        names.iter().map(|n| (n.clone(), Vec::new())).collect();
-    for l in lines {
-        for (n, v) in names.iter().zip(l.split(',')) {
-            cols.get_mut(n).unwrap().push(v.parse().unwrap());
-        }
-    }
-    cols
-}
-
-fn edit(path: &Path, from: &str, to: &str) {
+/// Replaces the one line of `path` that contains `from` by `to`.
+fn replace_line(path: &Path, from: &str, to: &str) {
     let s = std::fs::read_to_string(path).unwrap();
-    assert!(s.contains(from), "{}: no '{from}'", path.display());
-    std::fs::write(path, s.replace(from, to)).unwrap();
+    let line = s.lines().find(|l| l.contains(from)).unwrap().to_string();
+    std::fs::write(path, s.replace(&line, to)).unwrap();
 }
 
 /// The obstacle on 12 x 4 x 4; `algorithm` and, when `elastic`, a clamped
@@ -42,36 +29,20 @@ fn edit(path: &Path, from: &str, to: &str) {
 fn obstacle(algorithm: &str, elastic: bool) -> (tempfile::TempDir, PathBuf) {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
     let (tmp, c) = copy_case(&src);
-    let size = c.join("system/caseSize");
-    let s = std::fs::read_to_string(&size).unwrap();
-    let line = s
-        .lines()
-        .find(|l| l.starts_with("nx "))
-        .unwrap()
-        .to_string();
-    edit(&size, &line, "nx 12;  ny 4;  nz 4;  beamElements 8;");
+    set_cells(&c, [12, 4, 4]);
     let props = c.join("constant/beamProperties");
-    edit(
-        &props,
-        "algorithm   beamToFluid;",
-        &format!("algorithm   {algorithm};"),
-    );
+    set_entries(&props, &[("algorithm", algorithm)]);
     if elastic {
-        let s = std::fs::read_to_string(&props).unwrap();
-        let rigid = s
-            .lines()
-            .find(|l| l.contains("rigidRotation"))
-            .unwrap()
-            .to_string();
-        edit(
+        replace_line(
             &props,
-            &rigid,
+            "rigidRotation",
             "        dirichlet   ( { node start; dofs (clamp); } );",
         );
     }
     (tmp, c)
 }
 
+/// Runs to `end`; the monitor's columns by name.
 fn run(c: &Path, end: f64) -> BTreeMap<String, Vec<f64>> {
     let opts = RunOptions {
         end_time: Some(end),
@@ -79,7 +50,8 @@ fn run(c: &Path, end: f64) -> BTreeMap<String, Vec<f64>> {
         ..Default::default()
     };
     run_case(c, &opts).unwrap();
-    monitor(c)
+    let m = MonitorCsv::read(c);
+    m.names.iter().map(|n| (n.clone(), m.column(n))).collect()
 }
 
 #[test]

@@ -1238,20 +1238,18 @@ impl BeamSystem {
             hook(self, &st, &mut ext);
             let asm = self.assemble(&st, t, dynamic.map(|h| (prev, h)), Some(&ext));
             let rn = self.free_norm(&asm.residual);
-            if let Some((base, delta, rb, alpha)) = &last {
+            if let Some((base, delta, rb, alpha)) = &mut last {
                 // Backtracking on the residual norm: penalty contact
                 // switching on and off between iterations otherwise cycles.
                 if !(rn < *rb)
                     && cuts < self.newton.max_line_search_cuts
                     && it < self.newton.max_iterations
                 {
-                    let alpha = alpha * 0.5;
-                    let mut trial = base.clone();
-                    self.update(&mut trial, delta, alpha);
-                    st = trial;
+                    *alpha *= 0.5;
+                    st = base.clone();
+                    self.update(&mut st, delta, *alpha);
                     report.line_search_cuts += 1;
                     cuts += 1;
-                    last = Some((base.clone(), delta.clone(), *rb, alpha));
                     continue;
                 }
             }

@@ -165,6 +165,15 @@ pub fn advance_beams(
     }
 }
 
+/// The fixed point's residual F~ - F and its size |F~ - F| / |F~| (absolute
+/// when F~ = 0).
+fn force_change(new: &[f64], force: &[f64]) -> (Vec<f64>, f64) {
+    let r: Vec<f64> = new.iter().zip(force).map(|(a, b)| a - b).collect();
+    let rn = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let scale = new.iter().map(|x| x * x).sum::<f64>().sqrt();
+    (r, if scale > 0.0 { rn / scale } else { rn })
+}
+
 /// The fixed-point acceleration (quasi-Newton keeps columns across steps).
 #[derive(Clone, Debug)]
 enum Accelerator {
@@ -411,6 +420,20 @@ impl OneWayCoupling {
         out
     }
 
+    /// An unconverged fixed point is an error unless `acceptUnconverged`.
+    fn require_converged(&self, rep: &CouplingStepReport, time: f64) -> Result<(), StepError> {
+        if rep.converged || self.config.accept_unconverged {
+            return Ok(());
+        }
+        Err(StepError::FixedPointNotConverged {
+            time,
+            iterations: rep.iterations,
+            residual: rep.residuals.last().copied().unwrap_or(f64::NAN),
+            tolerance: self.config.tolerance,
+            history: rep.residuals.clone(),
+        })
+    }
+
     /// The weight of f^{n+1} in the force on the beams; f^n gets 1 - w.
     fn force_weight(&self, beams: &BeamModel) -> f64 {
         match (self.config.beam_force_weighting, beams.analysis) {
@@ -508,10 +531,7 @@ impl OneWayCoupling {
             rep.t_fluid += t.elapsed().as_secs_f64();
             uf = fluid.velocities();
             let new = coupler.beam_fluid_force(&uf, n);
-            let r: Vec<f64> = new.iter().zip(&force).map(|(a, b)| a - b).collect();
-            let rn = r.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let scale = new.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let rel = if scale > 0.0 { rn / scale } else { rn };
+            let (r, rel) = force_change(&new, &force);
             rep.residuals.push(rel);
             if !rel.is_finite() {
                 return Err(StepError::NonFinite {
@@ -527,15 +547,7 @@ impl OneWayCoupling {
             }
         }
         self.accelerator = Some(aitken);
-        if !rep.converged && !self.config.accept_unconverged {
-            return Err(StepError::FixedPointNotConverged {
-                time: saved.time + dt,
-                iterations: rep.iterations,
-                residual: rep.residuals.last().copied().unwrap_or(f64::NAN),
-                tolerance: self.config.tolerance,
-                history: rep.residuals.clone(),
-            });
-        }
+        self.require_converged(&rep, saved.time + dt)?;
         let state = beams.system.state();
         let vb = coupler.to_vectors(&state.v);
         self.fluid_old = Some(coupler.matrices().fluid_residual(&uf, &vb));
@@ -591,10 +603,7 @@ impl OneWayCoupling {
             rep.geometry
                 .add(&coupler.update(fluid.flow_mesh(), bins, &beams.system, state)?);
             let new = coupler.beam_fluid_force(&uf, n);
-            let r: Vec<f64> = new.iter().zip(&force).map(|(a, b)| a - b).collect();
-            let rn = r.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let scale = new.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let rel = if scale > 0.0 { rn / scale } else { rn };
+            let (r, rel) = force_change(&new, &force);
             rep.residuals.push(rel);
             if rel <= self.config.tolerance {
                 rep.converged = true;
@@ -605,15 +614,7 @@ impl OneWayCoupling {
             }
         }
         self.accelerator = Some(aitken);
-        if !rep.converged && !self.config.accept_unconverged {
-            return Err(StepError::FixedPointNotConverged {
-                time: saved.time + dt,
-                iterations: rep.iterations,
-                residual: rep.residuals.last().copied().unwrap_or(f64::NAN),
-                tolerance: self.config.tolerance,
-                history: rep.residuals.clone(),
-            });
-        }
+        self.require_converged(&rep, saved.time + dt)?;
         let state = beams.system.state();
         self.beam_old = Some(coupler.beam_force(&uf, &state.v));
         rep.constraint = coupler.constraint(&uf, &coupler.to_vectors(&state.v));
