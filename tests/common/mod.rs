@@ -56,21 +56,10 @@ pub fn run_foam(utility: &str, case: &Path) -> String {
 pub fn copy_case(src: &Path) -> (tempfile::TempDir, PathBuf) {
     let tmp = tempfile::tempdir().expect("tempdir");
     let dst = tmp.path().join(src.file_name().unwrap_or_default());
-    copy_dir(src, &dst);
+    // Without the case's own `fbi/` output: a run of the repository case
+    // (the README's main job) must not leak restart files into a test.
+    fbi::coupling::verify::copy_case(src, &dst).expect("copy case");
     (tmp, dst)
-}
-
-fn copy_dir(src: &Path, dst: &Path) {
-    std::fs::create_dir_all(dst).unwrap();
-    for e in std::fs::read_dir(src).unwrap() {
-        let e = e.unwrap();
-        let to = dst.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &to);
-        } else {
-            std::fs::copy(e.path(), &to).unwrap();
-        }
-    }
 }
 
 /// Path to the `fbi` binary built for this test run.
