@@ -81,8 +81,11 @@ fn a_prescribed_flow_carries_the_fibre_like_the_solved_one_without_a_fluid_solve
     let (un, ug) = (column(&native, "max_u"), column(&given, "max_u"));
     let time = column(&given, "time");
     let mut du: f64 = 0.0;
+    let step_tol = fbi::fluid::NewtonParams::default().step_tol;
+    let inflow = |t: f64| 0.5 * (1.0 - (10.0 * std::f64::consts::PI * t).cos());
+    let mut variation = 0.0;
     for k in 0..20 {
-        let exact = 0.5 * (1.0 - (10.0 * std::f64::consts::PI * time[k]).cos());
+        let exact = inflow(time[k]);
         // The prescribed flow is the inflow exactly; the solved one up to
         // the Newton tolerance.
         assert!(
@@ -90,12 +93,14 @@ fn a_prescribed_flow_carries_the_fibre_like_the_solved_one_without_a_fluid_solve
             "step {k}: {} vs {exact}",
             ug[k]
         );
-        // Newton stops when its error estimate is below step_tol = 1e-5
-        // times the step's velocity change (at most 0.5 * 10 pi * dt).
-        let bound = 1e-5 * 0.5 * 10.0 * std::f64::consts::PI * 0.01;
+        // Newton stops each step when its error estimate is below step_tol
+        // times the step's velocity change, so the error after k steps is
+        // bounded by step_tol times the velocity's variation up to t_k.
+        variation += (exact - inflow(time[k] - 0.01)).abs();
+        let bound = step_tol * variation;
         assert!(
             (un[k] - exact).abs() < bound,
-            "step {k}: {} vs {exact}",
+            "step {k}: {} vs {exact} (bound {bound:e})",
             un[k]
         );
         du = du.max((un[k] - ug[k]).abs());

@@ -173,14 +173,20 @@ fn load_average() -> Option<f64> {
 
 /// Runs `steps` steps of the obstacle at `n` cells per unit with `s`.
 pub fn step_run(n: usize, s: &Strategy, steps: usize) -> anyhow::Result<StepRun> {
+    step_run_dt(n, s, steps, 1.0)
+}
+
+/// [`step_run`] with the case's time step times `dt_scale`.
+pub fn step_run_dt(n: usize, s: &Strategy, steps: usize, dt_scale: f64) -> anyhow::Result<StepRun> {
     let t0 = Instant::now();
     let (mut scene, dir) = obstacle_scene(n, s)?;
     let setup_seconds = t0.elapsed().as_secs_f64();
-    let dt = scene
-        .fluid
-        .as_ref()
-        .map(|f| f.control.delta_t)
-        .unwrap_or(1e-3);
+    let dt = dt_scale
+        * scene
+            .fluid
+            .as_ref()
+            .map(|f| f.control.delta_t)
+            .unwrap_or(1e-3);
     let mut profile = StepProfile::default();
     let (mut min_t, mut sum_t) = (f64::INFINITY, 0.0);
     let mut newton = 0;
@@ -366,9 +372,25 @@ pub fn bench_fluid_linearisation() -> anyhow::Result<Report> {
             ..Default::default()
         },
     };
+    let variant = |step_tol: f64, forcing_later: f64, name: &'static str| Strategy {
+        name,
+        newton: NewtonParams {
+            step_tol,
+            forcing_later,
+            ..default_strategy().newton
+        },
+        ..default_strategy()
+    };
     let strategies = [
         baseline(),
         default_strategy(),
+        variant(
+            1e-5,
+            1e-3,
+            "former default: step_tol 1e-5, later solves at 1e-3",
+        ),
+        variant(1e-4, 1e-3, "step_tol 1e-4, later solves at 1e-3"),
+        variant(1e-3, 1e-2, "step_tol 1e-3, later solves at 1e-2"),
         semi(
             1,
             1e-4,
@@ -400,6 +422,19 @@ pub fn bench_fluid_linearisation() -> anyhow::Result<Report> {
     }
     for &(n, steps) in &configs {
         let reference = step_run(n, &tight, steps)?;
+        // Yardstick: the time discretisation error at this dt, estimated
+        // by the tight reference at dt / 2 (Crank-Nicolson: the error of
+        // the dt run is ~4/3 of this difference).
+        let half = step_run_dt(n, &tight, 2 * steps, 0.5)?;
+        let temporal = rel_l2(&reference.velocity, &half.velocity);
+        eprintln!(
+            "fluid-linearisation {:?}: |u(dt) - u(dt/2)| / |u| = {temporal:.2e}",
+            reference.cells
+        );
+        r.detail(
+            &format!("{n}: temporal error estimate |u(dt) - u(dt/2)| / |u|"),
+            temporal,
+        );
         for s in &strategies {
             let run = step_run(n, s, steps)?;
             let e = rel_l2(&run.velocity, &reference.velocity);
@@ -430,6 +465,12 @@ pub fn bench_fluid_linearisation() -> anyhow::Result<Report> {
             conv,
             1e-6,
         ));
+        // The algebraic error must not show next to the discretisation's.
+        r.check(Check::at_most(
+            format!("{n}: default strategy error / temporal error estimate"),
+            conv / temporal,
+            1e-3,
+        ));
     }
     r.detail("threads", rayon::current_num_threads());
     r.detail("load_average", load_average());
@@ -441,15 +482,23 @@ pub fn bench_fluid_linearisation() -> anyhow::Result<Report> {
 mod tests {
     use super::*;
 
-    /// The former and the default solver agree to solver tolerance on the
-    /// coarse obstacle, and the default spends no more linear solves.
+    /// The default solver's algebraic error (its difference from exact
+    /// Newton with tight linear solves) is far below the time
+    /// discretisation error on the coarse obstacle (estimated by exact
+    /// Newton at dt / 2), and the default spends no more Jacobians.
     #[test]
-    fn default_matches_former_solver_on_coarse_obstacle() {
+    fn default_error_is_far_below_the_time_discretisation_error() {
         let a = step_run(8, &baseline(), 3).unwrap();
+        let half = step_run_dt(8, &baseline(), 6, 0.5).unwrap();
         let b = step_run(8, &default_strategy(), 3).unwrap();
-        let scale = b.velocity.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let d = max_abs_diff(&a.velocity, &b.velocity) / scale;
-        assert!(d < 1e-6, "difference {d:e}");
+        let scale = a.velocity.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let algebraic = max_abs_diff(&a.velocity, &b.velocity) / scale;
+        let temporal = max_abs_diff(&a.velocity, &half.velocity) / scale;
+        eprintln!("max-norm algebraic {algebraic:e}, temporal {temporal:e}");
+        assert!(
+            algebraic < 1e-2 * temporal,
+            "algebraic {algebraic:e}, temporal {temporal:e}"
+        );
         assert!(b.profile.jacobian_assemblies <= a.profile.jacobian_assemblies);
     }
 }

@@ -17,7 +17,8 @@ use rayon::prelude::*;
 
 use super::sparse::spmv;
 use crate::linalg::{
-    fgmres, CsrRef, KrylovParams, LinalgError, SaddleParams, SaddlePointPreconditioner,
+    fgmres_in, CsrRef, FgmresWorkspace, KrylovParams, LinalgError, SaddleParams,
+    SaddlePointPreconditioner, F32_OPERATOR_MIN_RTOL,
 };
 
 /// Which linear solver the Newton iterations use.
@@ -148,10 +149,13 @@ pub(crate) struct BlockFgmres {
     ilu: Option<Ilu0>,
     ilu_factored: bool,
     fallback: bool,
-    /// Block (4 x 4) copy of the matrix for the Krylov SpMV, and whether
-    /// it holds the current values.
-    bsr: Option<crate::linalg::Bsr4>,
+    /// Single-precision block (4 x 4) copy of the matrix for the SpMV of
+    /// loose solves (relative tolerance >= [`F32_OPERATOR_MIN_RTOL`]), and
+    /// whether it holds the current values.
+    bsr: Option<crate::linalg::Bsr32<4, 4>>,
     bsr_current: bool,
+    /// FGMRES vectors, kept between solves.
+    krylov: FgmresWorkspace,
 }
 
 impl LinearSolver {
@@ -198,6 +202,7 @@ impl LinearSolver {
                 fallback: false,
                 bsr: None,
                 bsr_current: false,
+                krylov: FgmresWorkspace::default(),
             })),
             LinearSolverKind::Auto => unreachable!(),
         }
@@ -460,22 +465,25 @@ impl BlockFgmres {
             rebuilt = true;
         }
         let t1 = std::time::Instant::now();
-        if self.bsr.is_none() {
-            self.bsr = crate::linalg::Bsr4::from_csr(m);
+        // The single-precision operator serves loose solves only (its
+        // rounding would stall tight ones near 1e-7).
+        let single = tol >= F32_OPERATOR_MIN_RTOL;
+        if single && self.bsr.is_none() {
+            self.bsr = crate::linalg::Bsr32::from_csr(m);
             self.bsr_current = true;
-        } else if !self.bsr_current {
+        } else if single && !self.bsr_current {
             if let Some(bsr) = &mut self.bsr {
                 bsr.refill(m);
             }
             self.bsr_current = true;
         }
-        let op: &dyn crate::linalg::LinearOperator = match &self.bsr {
-            Some(bsr) => bsr,
-            None => m,
+        let op: &dyn crate::linalg::LinearOperator = match (&self.bsr, single) {
+            (Some(bsr), true) => bsr,
+            _ => m,
         };
         x.iter_mut().for_each(|v| *v = 0.0);
         let pre = self.pre.as_ref().expect("built above");
-        let mut result = fgmres(op, pre, b, x, &params);
+        let mut result = fgmres_in(&mut self.krylov, op, pre, b, x, &params);
         let mut iterations = 0;
         let mut retry_setup = 0.0;
         if result.is_err() && !rebuilt {
@@ -490,11 +498,18 @@ impl BlockFgmres {
             retry_setup = t0.elapsed().as_secs_f64();
             rebuilt = true;
             x.iter_mut().for_each(|v| *v = 0.0);
-            let op: &dyn crate::linalg::LinearOperator = match &self.bsr {
-                Some(bsr) => bsr,
-                None => m,
+            let op: &dyn crate::linalg::LinearOperator = match (&self.bsr, single) {
+                (Some(bsr), true) => bsr,
+                _ => m,
             };
-            result = fgmres(op, self.pre.as_ref().expect("built"), b, x, &params);
+            result = fgmres_in(
+                &mut self.krylov,
+                op,
+                self.pre.as_ref().expect("built"),
+                b,
+                x,
+                &params,
+            );
         }
         if result.is_err() {
             self.fallback = true;

@@ -86,17 +86,21 @@ pub struct NewtonParams {
     /// Step-relative velocity tolerance of a time step (0 disables): also
     /// converged when the estimated velocity error of the iterate,
     /// `q / (1 - q) |du_k|_inf` (`du_k` the velocity part of the update
-    /// k >= 1, `q = |du_k| / |du_{k-1}|` the contraction measured in this
-    /// step), is at most `step_tol |u^{k+1} - u_n|_inf`, the velocity change
+    /// k >= 1, `q = max(|du_k| / |du_{k-1}|, eta_k)`: the contraction
+    /// measured in this step, or the relative residual `eta_k` the linear
+    /// solve of `du_k` reached when that is larger), is at most `step_tol |u^{k+1} - u_n|_inf`, the velocity change
     /// of the step (Hairer & Wanner's stopping rule for simplified Newton,
     /// IV.8). The nonlinear error then stays a fraction `step_tol` of what
     /// one step changes, far below the time discretisation error, without
     /// solving to an absolute residual the extrapolated start already
     /// nearly meets; the first solve of such a step stops at relative
-    /// residual `forcing_max`, later ones at `10 forcing_max`. Default 1e-5
-    /// (1e-4 let the obstacle at 24x8x8 drift 1.4e-6 max |u| from exact
-    /// Newton in 3 steps; 1e-5 keeps it below 1e-6 at an occasional third
-    /// iteration).
+    /// residual `forcing_max`, later ones at `forcing_later`. Default 1e-4:
+    /// on the obstacle at 24x8x8 (40 steps) the velocity error against
+    /// exact Newton is 6.5e-8 for 1e-5, 1e-4 and 1e-3 alike, five decades
+    /// below the time discretisation error at dt = 1e-3 (7.4e-3, from dt
+    /// vs dt/2; `fbi bench fluid-linearisation`); at 48x16x16 and 96x32x32
+    /// the lagged Jacobian contracts by ~7e-3 per iteration and 1e-5 asks
+    /// for a third solve in most steps, 1e-4 does not.
     pub step_tol: f64,
     /// The first this many iterations of a step use Picard (frozen convective
     /// velocity) linearisation. Default 0.
@@ -110,9 +114,17 @@ pub struct NewtonParams {
     /// min(forcing_max, 0.9 (|r_k| / |r_{k-1}|)^2))` (Eisenstat–Walker
     /// choice 2; `eta_0 = forcing_max`), never below the solver's own rtol;
     /// with [`NewtonParams::step_tol`] (transient steps) `eta_0 =
-    /// forcing_max`, `eta_k = 10 forcing_max`. 0 solves every system to the solver's rtol. Default
+    /// forcing_max`, `eta_k = forcing_later`. 0 solves every system to the solver's rtol. Default
     /// 1e-4.
     pub forcing_max: f64,
+    /// Relative linear tolerance of the second and later solves of a step
+    /// under [`NewtonParams::step_tol`] (with `forcing_max > 0`). Their
+    /// updates are ~1e-2 of the first (measured on the obstacle), so a
+    /// loose solve still leaves a small error. Default 1e-2: at 24x8x8 (40
+    /// steps) the error against exact Newton is 3.1e-7 (1e-3: 6.5e-8; the
+    /// time discretisation error is 7.4e-3); at 48x16x16 the second solve
+    /// takes 11-12 FGMRES iterations instead of 16-17.
+    pub forcing_later: f64,
     /// Start Newton from the linear extrapolation `u_n + dt/dt_{n-1} (u_n -
     /// u_{n-1})` instead of `u_n` (Dirichlet data replaced). Default true:
     /// with [`NewtonParams::step_tol`] a better start means fewer linear
@@ -155,11 +167,12 @@ impl Default for NewtonParams {
             rtol: 1e-8,
             atol: 1e-13,
             increment_tol: 1e-11,
-            step_tol: 1e-5,
+            step_tol: 1e-4,
             picard_iterations: 0,
             divergence_factor: 1e8,
             jacobian: JacobianUpdate::default(),
             forcing_max: 1e-4,
+            forcing_later: 1e-2,
             extrapolate: true,
             fixed_iterations: None,
         }
@@ -946,16 +959,11 @@ impl FluidSolver {
             } else if fixed_iterations.is_some() {
                 np.forcing_max
             } else if np.forcing_max > 0.0 && step_test {
-                // The velocity test, not the residual, ends the step. Later
-                // corrections are ~1e-2 of the first (measured on the
-                // obstacle), so a 10x looser relative tolerance still
-                // leaves a smaller error: at 24x8x8 (eta_0, eta_1) = (1e-4,
-                // 1e-4) 35 iterations, error 5.3e-8; (1e-4, 1e-3) 28, 6.5e-8;
-                // (1e-4, 1e-2) 23, 3.1e-7 (relative to exact Newton).
+                // The velocity test, not the residual, ends the step.
                 if it == 0 {
                     np.forcing_max
                 } else {
-                    (10.0 * np.forcing_max).min(0.1)
+                    np.forcing_later.max(np.forcing_max)
                 }
             } else if np.forcing_max > 0.0 {
                 let ew = match r_prev {
@@ -1031,7 +1039,12 @@ impl FluidSolver {
             // (one from an earlier step misleads: measured on the
             // obstacle, a lagged Jacobian contracts worse as the flow
             // leaves the state it was assembled at).
-            let q = du_prev.filter(|p| *p > 0.0).map(|p| du / p);
+            // The update du_k itself is only as exact as its linear solve:
+            // the error left is bounded by the larger of the contraction and
+            // the solve's relative residual.
+            let q = du_prev
+                .filter(|p| *p > 0.0)
+                .map(|p| (du / p).max(ls.relative_residual));
             du_prev = Some(du);
             if let Some(q) = q {
                 if step_test && q < 1.0 && q / (1.0 - q) * du <= np.step_tol * dstep {

@@ -1,62 +1,93 @@
-//! Block-sparse (BSR) copy of an interleaved CSR matrix whose rows come in
-//! node groups of `B` with dense `B x B` node blocks (the fluid's
-//! (u, v, w, p) pattern), for the SpMV of the Krylov solver.
+//! Single-precision block-sparse (BSR) copies of node-blocked CSR matrices
+//! (the fluid's interleaved (u, v, w, p) pattern and the velocity blocks
+//! split from it), for the SpMVs of the Krylov iterations.
 //!
-//! Invariant: the pattern was checked once ([`Bsr4::from_csr`]); a refill
-//! copies values only. The SpMV reads one u32 column index per 16 values
-//! (CSR reads one per value), about a third less memory traffic: the
-//! Krylov iterations at 96x32x32 are bound by memory bandwidth.
+//! Why single precision: at 96x32x32 the FGMRES iterations are bound by
+//! memory bandwidth, and a block of `R x C` f32 values with one u32 column
+//! index reads `4 + 4 / (R C)` bytes per entry against 12 for CSR in f64
+//! (2.3x less for 4 x 4 blocks, 2.6x for 3 x 3). Sums are accumulated in
+//! f64; the rounding of the stored values (relative 6e-8) perturbs the
+//! operator far less than an inexact Newton's linear tolerance (1e-3, 1e-4)
+//! or a lagged Jacobian do, so it is used for such loose solves only (see
+//! [`F32_OPERATOR_MIN_RTOL`]); the preconditioner's blocks may always be
+//! single precision (FGMRES needs no fixed or exact preconditioner).
+//!
+//! Invariant: the pattern was checked once ([`Bsr32::from_csr`]); a refill
+//! copies (and rounds) values only.
 
 use rayon::prelude::*;
 
 use super::csr::CsrRef;
 use super::krylov::LinearOperator;
 
-const B: usize = 4;
-const BB: usize = B * B;
+/// Loosest-but-safe relative tolerance for a Krylov solve on a
+/// single-precision operator: the rounding of the operator (6e-8 relative,
+/// amplified by at most `|A| |x| / |b|`) stays two decades below it for
+/// the fluid's Jacobians.
+pub const F32_OPERATOR_MIN_RTOL: f64 = 1e-5;
 
-/// A square matrix of 4 x 4 node blocks.
-#[derive(Clone, Debug)]
-pub struct Bsr4 {
-    /// Block rows (nodes).
-    n: usize,
-    row_ptr: Vec<usize>,
-    col: Vec<u32>,
-    /// Row-major 4 x 4 blocks.
-    val: Vec<[f64; BB]>,
+/// Whether this CPU has AVX2 and FMA (checked once per call; the check is
+/// a cached cpuid read).
+#[inline]
+pub(crate) fn has_avx2_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
-impl Bsr4 {
-    /// The block form of `m`, or None when `m` is not made of dense 4 x 4
-    /// node blocks (rows `4a..4a+4` with the same node columns, each node
-    /// column with all 4 components).
-    pub fn from_csr(m: &CsrRef) -> Option<Bsr4> {
-        let nr = m.nrows();
-        if nr % B != 0 || m.ncols() != nr {
+/// Block rows per parallel task.
+const CHUNK: usize = 512;
+
+/// A sparse matrix of dense `R x C` blocks (rows `R a..R a + R`, columns
+/// `C b..C b + C`), values in f32, row-major inside a block.
+#[derive(Clone, Debug)]
+pub struct Bsr32<const R: usize, const C: usize> {
+    /// Block rows.
+    n: usize,
+    /// Block columns.
+    m: usize,
+    row_ptr: Vec<usize>,
+    col: Vec<u32>,
+    /// `R * C` values per block.
+    val: Vec<f32>,
+}
+
+impl<const R: usize, const C: usize> Bsr32<R, C> {
+    /// The block form of `m`, or None when `m` is not made of dense `R x C`
+    /// blocks (the `R` rows of a block row with the same columns, every
+    /// block column with all `C` components).
+    pub fn from_csr(m: &CsrRef) -> Option<Self> {
+        let (nr, nc) = (m.nrows(), m.ncols());
+        if nr % R != 0 || nc % C != 0 {
             return None;
         }
-        let n = nr / B;
+        let n = nr / R;
         let rp = m.row_ptr();
         let col = m.col();
         let mut row_ptr = Vec::with_capacity(n + 1);
         row_ptr.push(0);
         let mut bcol = Vec::new();
         for a in 0..n {
-            let r0 = B * a;
+            let r0 = R * a;
             let len = rp[r0 + 1] - rp[r0];
-            if len % B != 0 {
+            if len % C != 0 {
                 return None;
             }
             let c0 = &col[rp[r0]..rp[r0 + 1]];
-            for i in 1..B {
+            for i in 1..R {
                 if col[rp[r0 + i]..rp[r0 + i + 1]] != *c0 {
                     return None;
                 }
             }
-            for k in 0..len / B {
-                let node = c0[B * k] / B as u32;
-                for j in 0..B {
-                    if c0[B * k + j] != B as u32 * node + j as u32 {
+            for k in 0..len / C {
+                let node = c0[C * k] / C as u32;
+                for j in 0..C {
+                    if c0[C * k + j] != C as u32 * node + j as u32 {
                         return None;
                     }
                 }
@@ -64,14 +95,30 @@ impl Bsr4 {
             }
             row_ptr.push(bcol.len());
         }
-        let mut b = Bsr4 {
+        let mut b = Bsr32 {
             n,
+            m: nc / C,
             row_ptr,
-            val: vec![[0.0; BB]; bcol.len()],
+            val: vec![0.0; R * C * bcol.len()],
             col: bcol,
         };
         b.refill(m);
         Some(b)
+    }
+
+    /// Rows (scalar).
+    pub fn nrows(&self) -> usize {
+        R * self.n
+    }
+
+    /// Columns (scalar).
+    pub fn ncols(&self) -> usize {
+        C * self.m
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        4 * self.val.len() + 4 * self.col.len() + 8 * self.row_ptr.len()
     }
 
     /// New values of the matrix this was built from (same pattern).
@@ -79,67 +126,144 @@ impl Bsr4 {
         let rp = m.row_ptr();
         let v = m.val();
         let brp = &self.row_ptr;
-        let chunks: Vec<(usize, &mut [[f64; BB]])> = {
-            let mut out = Vec::new();
-            let mut rest: &mut [[f64; BB]] = &mut self.val;
-            let step = 2048;
-            let mut a0 = 0;
-            while a0 < self.n {
-                let a1 = (a0 + step).min(self.n);
-                let (h, t) = rest.split_at_mut(brp[a1] - brp[a0]);
-                out.push((a0, h));
-                rest = t;
-                a0 = a1;
-            }
-            out
-        };
-        chunks.into_par_iter().for_each(|(a0, blocks)| {
+        let bs = R * C;
+        let mut chunks: Vec<(usize, &mut [f32])> = Vec::new();
+        let mut rest: &mut [f32] = &mut self.val;
+        let mut a0 = 0;
+        while a0 < self.n {
+            let a1 = (a0 + 2048).min(self.n);
+            let (h, t) = rest.split_at_mut(bs * (brp[a1] - brp[a0]));
+            chunks.push((a0, h));
+            rest = t;
+            a0 = a1;
+        }
+        chunks.into_par_iter().for_each(|(a0, vals)| {
             let base = brp[a0];
             let mut a = a0;
-            for (p, blk) in blocks.iter_mut().enumerate() {
-                let p = p + base;
+            for (q, blk) in vals.chunks_exact_mut(bs).enumerate() {
+                let p = q + base;
                 while brp[a + 1] <= p {
                     a += 1;
                 }
                 let k = p - brp[a];
-                for i in 0..B {
-                    let s = rp[B * a + i] + B * k;
-                    blk[B * i..B * i + B].copy_from_slice(&v[s..s + B]);
+                for i in 0..R {
+                    let s = rp[R * a + i] + C * k;
+                    for (d, &x) in blk[C * i..C * i + C].iter_mut().zip(&v[s..s + C]) {
+                        *d = x as f32;
+                    }
                 }
             }
+        });
+    }
+
+    /// `(A x)` restricted to the rows of block row `a`.
+    #[inline(always)]
+    pub fn block_row_product(&self, a: usize, x: &[f64]) -> [f64; R] {
+        self.block_row_product_with::<false>(a, x)
+    }
+
+    /// [`Bsr32::block_row_product`]; `FMA` fuses the multiply-adds (only
+    /// inside functions compiled with the `fma` target feature, where
+    /// `mul_add` is one instruction).
+    #[inline(always)]
+    fn block_row_product_with<const FMA: bool>(&self, a: usize, x: &[f64]) -> [f64; R] {
+        // One accumulator per block entry: no dependency chain between the
+        // blocks' multiply-adds, so they vectorise across the C columns.
+        let mut acc = [[0.0f64; C]; R];
+        let (p0, p1) = (self.row_ptr[a], self.row_ptr[a + 1]);
+        for (&cb, blk) in self.col[p0..p1]
+            .iter()
+            .zip(self.val[R * C * p0..R * C * p1].chunks_exact(R * C))
+        {
+            let j = C * cb as usize;
+            let xb: &[f64; C] = x[j..j + C].try_into().expect("block of C");
+            for i in 0..R {
+                for c in 0..C {
+                    let v = blk[C * i + c] as f64;
+                    acc[i][c] = if FMA {
+                        v.mul_add(xb[c], acc[i][c])
+                    } else {
+                        acc[i][c] + v * xb[c]
+                    };
+                }
+            }
+        }
+        let mut s = [0.0f64; R];
+        for i in 0..R {
+            s[i] = acc[i].iter().sum();
+        }
+        s
+    }
+
+    /// Rows `a0..a0 + y.len() / R` of `y = alpha A x + beta y`.
+    #[inline(always)]
+    fn apply_rows<const FMA: bool>(
+        &self,
+        a0: usize,
+        alpha: f64,
+        beta: f64,
+        x: &[f64],
+        y: &mut [f64],
+    ) {
+        for (k, yb) in y.chunks_exact_mut(R).enumerate() {
+            let s = self.block_row_product_with::<FMA>(a0 + k, x);
+            for i in 0..R {
+                yb[i] = if beta == 0.0 {
+                    alpha * s[i]
+                } else {
+                    alpha * s[i] + beta * yb[i]
+                };
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn apply_rows_avx2(&self, a0: usize, alpha: f64, beta: f64, x: &[f64], y: &mut [f64]) {
+        self.apply_rows::<true>(a0, alpha, beta, x, y)
+    }
+
+    /// `y = alpha A x + beta y` (`beta = 0` overwrites).
+    fn apply_scaled(&self, alpha: f64, beta: f64, x: &[f64], y: &mut [f64]) {
+        assert_eq!(x.len(), self.ncols(), "bsr spmv: x has the wrong length");
+        assert_eq!(y.len(), self.nrows(), "bsr spmv: y has the wrong length");
+        let fast = has_avx2_fma();
+        y.par_chunks_mut(R * CHUNK).enumerate().for_each(|(c, ys)| {
+            #[cfg(target_arch = "x86_64")]
+            if fast {
+                // SAFETY: the CPU supports avx2 and fma (checked above).
+                return unsafe { self.apply_rows_avx2(c * CHUNK, alpha, beta, x, ys) };
+            }
+            let _ = fast;
+            self.apply_rows::<false>(c * CHUNK, alpha, beta, x, ys)
         });
     }
 
     /// `y = A x`.
     pub fn spmv(&self, x: &[f64], y: &mut [f64]) {
-        assert_eq!(x.len(), B * self.n, "bsr spmv: x has the wrong length");
-        assert_eq!(y.len(), B * self.n, "bsr spmv: y has the wrong length");
-        const CH: usize = 512;
-        y.par_chunks_mut(B * CH).enumerate().for_each(|(c, ys)| {
-            let a0 = c * CH;
-            for (k, yb) in ys.chunks_exact_mut(B).enumerate() {
-                let a = a0 + k;
-                let mut s = [0.0f64; B];
-                for p in self.row_ptr[a]..self.row_ptr[a + 1] {
-                    let j = B * self.col[p] as usize;
-                    let xb = &x[j..j + B];
-                    let blk = &self.val[p];
-                    for i in 0..B {
-                        s[i] += blk[B * i] * xb[0]
-                            + blk[B * i + 1] * xb[1]
-                            + blk[B * i + 2] * xb[2]
-                            + blk[B * i + 3] * xb[3];
-                    }
-                }
-                yb.copy_from_slice(&s);
-            }
-        });
+        self.apply_scaled(1.0, 0.0, x, y);
+    }
+
+    /// `y += alpha A x`.
+    pub fn spmv_add(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
+        self.apply_scaled(alpha, 1.0, x, y);
+    }
+
+    /// `r = b - A x`.
+    pub fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
+        assert_eq!(
+            b.len(),
+            self.nrows(),
+            "bsr residual: b has the wrong length"
+        );
+        r.copy_from_slice(b);
+        self.spmv_add(-1.0, x, r);
     }
 }
 
-impl LinearOperator for Bsr4 {
+impl<const R: usize> LinearOperator for Bsr32<R, R> {
     fn nrows(&self) -> usize {
-        B * self.n
+        R * self.n
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         self.spmv(x, y)
@@ -150,33 +274,71 @@ impl LinearOperator for Bsr4 {
 mod tests {
     use super::*;
     use crate::linalg::testing::{patch_nodes, stokes_matrix, StokesProblem};
+    use crate::linalg::CsrMatrix;
     use crate::mesh::HexMesh;
 
+    fn max_rel_diff(a: &[f64], b: &[f64]) -> f64 {
+        let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+            / scale
+    }
+
     #[test]
-    fn block_spmv_equals_csr_spmv_and_refills() {
+    fn block_spmv_equals_csr_spmv_to_single_precision_and_refills() {
         let m = HexMesh::structured_box([3, 2, 2], [0.0; 3], [1.0; 3]);
         let fixed = patch_nodes(&m, &["xmin"]);
         let mut a = stokes_matrix(&m, &StokesProblem::default(), &fixed);
-        let mut b = Bsr4::from_csr(&a.view()).expect("fluid pattern is node-blocked");
+        let mut b = Bsr32::<4, 4>::from_csr(&a.view()).expect("fluid pattern is node-blocked");
         let x: Vec<f64> = (0..a.nrows()).map(|i| (i as f64 * 0.37).sin()).collect();
         let (mut y1, mut y2) = (vec![0.0; a.nrows()], vec![0.0; a.nrows()]);
         for round in 0..2 {
             a.spmv(&x, &mut y1);
             b.spmv(&x, &mut y2);
-            let err = y1
-                .iter()
-                .zip(&y2)
-                .map(|(p, q)| (p - q).abs())
-                .fold(0.0, f64::max);
-            assert!(err < 1e-12, "round {round}: {err}");
+            let err = max_rel_diff(&y1, &y2);
+            // f32 values, f64 sums: rounding of the entries only.
+            assert!(err < 1e-6, "round {round}: {err}");
+            assert!(err > 0.0, "round {round}: values are not rounded to f32");
             a.val_mut()
                 .iter_mut()
                 .enumerate()
                 .for_each(|(i, v)| *v += i as f64 * 1e-3);
             b.refill(&a.view());
         }
+        let mut r = vec![0.0; a.nrows()];
+        b.spmv(&x, &mut y2);
+        b.residual(&y2, &x, &mut r);
+        assert!(r.iter().all(|v| v.abs() < 1e-12));
         // A scalar Laplacian is not node-blocked.
         let l = crate::linalg::testing::lap1d(8);
-        assert!(Bsr4::from_csr(&l.view()).is_none());
+        assert!(Bsr32::<4, 4>::from_csr(&l.view()).is_none());
+    }
+
+    #[test]
+    fn rectangular_blocks_match_csr() {
+        // 6 x 4 matrix of 3 x 2 blocks: block rows 0, 1; block columns 0, 1.
+        let mut t = Vec::new();
+        for (bi, bj) in [(0, 0), (0, 1), (1, 1)] {
+            for i in 0..3 {
+                for j in 0..2 {
+                    t.push((
+                        3 * bi + i,
+                        2 * bj + j,
+                        1.0 + (7 * i + 3 * j + bi) as f64 / 8.0,
+                    ));
+                }
+            }
+        }
+        let a = CsrMatrix::from_triplets(6, 4, &t).unwrap();
+        let b = Bsr32::<3, 2>::from_csr(&a.view()).unwrap();
+        let x = [1.0, -2.0, 0.5, 3.0];
+        let (mut y1, mut y2) = (vec![1.0; 6], vec![1.0; 6]);
+        a.view().spmv_add(-2.0, &x, &mut y1);
+        b.spmv_add(-2.0, &x, &mut y2);
+        // Exact in f32 (multiples of 1/8).
+        assert_eq!(y1, y2);
+        assert!(Bsr32::<2, 2>::from_csr(&a.view()).is_none());
     }
 }

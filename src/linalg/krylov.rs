@@ -91,11 +91,15 @@ pub struct KrylovStats {
 
 const VCHUNK: usize = 8192;
 
+/// Chunk partials summed in chunk order: the same result for any thread
+/// schedule (rayon's `sum` combines in the order work was stolen).
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.par_chunks(VCHUNK)
+    let parts: Vec<f64> = a
+        .par_chunks(VCHUNK)
         .zip(b.par_chunks(VCHUNK))
         .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
-        .sum()
+        .collect();
+    parts.iter().sum()
 }
 
 pub(crate) fn norm(a: &[f64]) -> f64 {
@@ -223,10 +227,102 @@ pub fn pcg(
     Ok(stats)
 }
 
+/// Vectors of [`fgmres_in`] kept between solves of the same size: a fresh
+/// 3.4 MB vector per Krylov iteration (96x32x32) costs page faults.
+#[derive(Debug, Default)]
+pub struct FgmresWorkspace {
+    v: Vec<Vec<f64>>,
+    z: Vec<Vec<f64>>,
+    w: Vec<f64>,
+}
+
+impl FgmresWorkspace {
+    /// Drops vectors of another size; `v` gets its first vector.
+    fn prepare(&mut self, n: usize) {
+        for set in [&mut self.v, &mut self.z] {
+            set.retain(|x| x.len() == n);
+        }
+        if self.w.len() != n {
+            self.w = vec![0.0; n];
+        }
+        grow(&mut self.v, 1, n);
+    }
+}
+
+/// At least `len` vectors of length `n` (allocated when first needed: a
+/// solve that converges in 12 iterations touches 13, not `restart`).
+fn grow(set: &mut Vec<Vec<f64>>, len: usize, n: usize) {
+    while set.len() < len {
+        set.push(vec![0.0; n]);
+    }
+}
+
+/// `h[i] = v_i . w` for `i < h.len()` and returns `w . w`, in one pass over
+/// the vectors (a chunk of `w` stays in cache). Chunk partials are summed in
+/// chunk order: the result does not depend on the thread schedule.
+fn multi_dot(v: &[Vec<f64>], w: &[f64], h: &mut [f64]) -> f64 {
+    let k = h.len();
+    let parts: Vec<Vec<f64>> = w
+        .par_chunks(VCHUNK)
+        .enumerate()
+        .map(|(c, wc)| {
+            let r0 = c * VCHUNK;
+            let mut p = vec![0.0; k + 1];
+            for (i, vi) in v[..k].iter().enumerate() {
+                p[i] = vi[r0..r0 + wc.len()]
+                    .iter()
+                    .zip(wc)
+                    .map(|(a, b)| a * b)
+                    .sum();
+            }
+            p[k] = wc.iter().map(|a| a * a).sum();
+            p
+        })
+        .collect();
+    h.iter_mut().for_each(|x| *x = 0.0);
+    let mut ww = 0.0;
+    for p in &parts {
+        for (x, q) in h.iter_mut().zip(p) {
+            *x += q;
+        }
+        ww += p[k];
+    }
+    ww
+}
+
+/// `w += sum_i c_i v_i` in one pass.
+fn multi_axpy(c: &[f64], v: &[Vec<f64>], w: &mut [f64]) {
+    w.par_chunks_mut(VCHUNK).enumerate().for_each(|(ch, wc)| {
+        let (r0, len) = (ch * VCHUNK, wc.len());
+        for (ci, vi) in c.iter().zip(v) {
+            for (x, y) in wc.iter_mut().zip(&vi[r0..r0 + len]) {
+                *x += ci * y;
+            }
+        }
+    });
+}
+
 /// Restarted flexible GMRES with right preconditioning (Saad 1993): the
 /// iterate is updated from the preconditioned directions `z_j = M_j^{-1}
 /// v_j`, so `M` may vary between iterations. Starts from the given `x`.
 pub fn fgmres(
+    a: &dyn LinearOperator,
+    m: &dyn Preconditioner,
+    b: &[f64],
+    x: &mut [f64],
+    params: &KrylovParams,
+) -> Result<KrylovStats, LinalgError> {
+    fgmres_in(&mut FgmresWorkspace::default(), a, m, b, x, params)
+}
+
+/// [`fgmres`] with its vectors in `ws` (reused across calls).
+///
+/// Orthogonalisation is classical Gram–Schmidt in two fused passes (all
+/// inner products, then all updates), repeated once when the new vector
+/// lost most of its norm ("twice is enough", Giraud et al. 2005): 2k + 3
+/// vector passes at iteration k where modified Gram–Schmidt needs ~5k.
+pub fn fgmres_in(
+    ws: &mut FgmresWorkspace,
     a: &dyn LinearOperator,
     m: &dyn Preconditioner,
     b: &[f64],
@@ -249,17 +345,18 @@ pub fn fgmres(
         return Ok(stats);
     }
     let mr = params.restart.max(1);
-    let mut v: Vec<Vec<f64>> = Vec::with_capacity(mr + 1);
-    let mut z: Vec<Vec<f64>> = Vec::with_capacity(mr);
+    ws.prepare(n);
+    let FgmresWorkspace { v, z, w } = ws;
     let mut h = vec![vec![0.0; mr]; mr + 1];
+    let mut hk = vec![0.0; mr + 1];
+    let mut ck = vec![0.0; mr + 1];
     let (mut cs, mut sn, mut g) = (vec![0.0; mr], vec![0.0; mr], vec![0.0; mr + 1]);
-    let mut w = vec![0.0; n];
     loop {
         // True residual at the (re)start.
-        let mut r = vec![0.0; n];
-        a.apply(x, &mut r);
+        let r = &mut v[0];
+        a.apply(x, r);
         r.par_iter_mut().zip(b).for_each(|(r, b)| *r = b - *r);
-        let beta = norm(&r);
+        let beta = norm(r);
         stats.relative_residual = beta / bnorm;
         if !beta.is_finite() {
             return Err(LinalgError::NonFinite {
@@ -278,42 +375,33 @@ pub fn fgmres(
                 reached: stats.relative_residual,
             });
         }
-        r.iter_mut().for_each(|e| *e /= beta);
-        v.clear();
-        z.truncate(0);
-        v.push(r);
+        r.par_iter_mut().for_each(|e| *e /= beta);
         g.iter_mut().for_each(|e| *e = 0.0);
         g[0] = beta;
         let mut k = 0;
         while k < mr && stats.iterations < params.max_iter {
-            let mut zk = if z.len() > k {
-                std::mem::take(&mut z[k])
-            } else {
-                vec![0.0; n]
-            };
-            m.apply(&v[k], &mut zk);
-            a.apply(&zk, &mut w);
-            if z.len() > k {
-                z[k] = zk;
-            } else {
-                z.push(zk);
-            }
-            // Modified Gram–Schmidt, one reorthogonalisation pass when the
-            // new vector lost most of its norm.
-            let w0 = norm(&w);
-            for (i, vi) in v.iter().enumerate() {
-                let hij = dot(vi, &w);
-                h[i][k] = hij;
-                axpy(-hij, vi, &mut w);
-            }
-            let mut wn = norm(&w);
+            grow(z, k + 1, n);
+            m.apply(&v[k], &mut z[k]);
+            a.apply(&z[k], w);
+            // Classical Gram–Schmidt against v_0..v_k, twice if needed.
+            let hcol = &mut hk[..k + 1];
+            let w0 = multi_dot(v, w, hcol).sqrt();
+            hcol.iter_mut().for_each(|c| *c = -*c);
+            multi_axpy(hcol, v, w);
+            hcol.iter_mut().for_each(|c| *c = -*c);
+            let mut wn = norm(w);
             if wn < 0.5 * w0 {
-                for (i, vi) in v.iter().enumerate() {
-                    let c = dot(vi, &w);
-                    h[i][k] += c;
-                    axpy(-c, vi, &mut w);
+                let c = &mut ck[..k + 1];
+                multi_dot(v, w, c);
+                c.iter_mut().for_each(|c| *c = -*c);
+                multi_axpy(c, v, w);
+                for (hi, ci) in hcol.iter_mut().zip(c.iter()) {
+                    *hi -= ci;
                 }
-                wn = norm(&w);
+                wn = norm(w);
+            }
+            for (i, hi) in hcol.iter().enumerate() {
+                h[i][k] = *hi;
             }
             if !wn.is_finite() {
                 return Err(LinalgError::NonFinite {
@@ -344,8 +432,11 @@ pub fn fgmres(
             if est <= params.rtol || wn == 0.0 {
                 break;
             }
-            w.iter_mut().for_each(|e| *e /= wn);
-            v.push(std::mem::replace(&mut w, vec![0.0; n]));
+            let inv = 1.0 / wn;
+            grow(v, k + 1, n);
+            v[k].par_iter_mut()
+                .zip(w.par_iter())
+                .for_each(|(vk, wi)| *vk = wi * inv);
         }
         // x += Z y with H y = g (upper triangular k x k).
         let mut y = vec![0.0; k];
@@ -363,9 +454,7 @@ pub fn fgmres(
             }
             y[i] = s / h[i][i];
         }
-        for (j, yj) in y.iter().enumerate() {
-            axpy(*yj, &z[j], x);
-        }
+        multi_axpy(&y, z, x);
     }
 }
 

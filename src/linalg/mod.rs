@@ -26,11 +26,12 @@ pub mod smoother;
 pub mod testing;
 
 pub use amg::{Amg, AmgParams, AmgStats, StrengthMeasure};
-pub use bsr::Bsr4;
+pub use bsr::{Bsr32, F32_OPERATOR_MIN_RTOL};
 pub use csr::{CsrMatrix, CsrRef};
 pub use ilu::Ilu0;
 pub use krylov::{
-    fgmres, pcg, IdentityPreconditioner, KrylovParams, KrylovStats, LinearOperator, Preconditioner,
+    fgmres, fgmres_in, pcg, FgmresWorkspace, IdentityPreconditioner, KrylovParams, KrylovStats,
+    LinearOperator, Preconditioner,
 };
 pub use saddle::{SaddleParams, SaddlePointPreconditioner, SchurDiagonal, VelocitySolver};
 pub use smoother::SmootherKind;

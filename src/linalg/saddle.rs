@@ -27,6 +27,7 @@ use std::sync::Mutex;
 use rayon::prelude::*;
 
 use super::amg::{Amg, AmgParams};
+use super::bsr::Bsr32;
 use super::csr::{CsrMatrix, CsrRef};
 use super::ilu::Ilu0;
 use super::krylov::Preconditioner;
@@ -64,6 +65,11 @@ pub struct SaddleParams {
     /// The diagonal approximation of `A` inside `S~`. Default
     /// [`SchurDiagonal::AbsRowSum`].
     pub schur_diagonal: SchurDiagonal,
+    /// Apply `A` (Chebyshev) and `G` from single-precision block copies
+    /// (3 x 3 and 3 x 1 node blocks, for 4 dofs per node): 2.6x less
+    /// memory traffic in the bandwidth-bound apply; the preconditioner
+    /// changes by the f32 rounding of its entries only. Default true.
+    pub single_precision: bool,
 }
 
 /// Which diagonal stands for `A` in `S~ = C - D A_diag^{-1} G`.
@@ -89,6 +95,7 @@ impl Default for SaddleParams {
             pressure_amg: AmgParams::default(),
             pressure_cycles: 1,
             schur_diagonal: SchurDiagonal::AbsRowSum,
+            single_precision: true,
         }
     }
 }
@@ -260,6 +267,10 @@ pub struct SaddlePointPreconditioner {
     schur: CsrMatrix,
     amg: Amg,
     velocity: VelocityInverse,
+    /// Single-precision copies of `A` and `G` (see
+    /// [`SaddleParams::single_precision`]).
+    a32: Option<Bsr32<3, 3>>,
+    g32: Option<Bsr32<3, 1>>,
     scratch: Mutex<Option<Scratch>>,
 }
 
@@ -289,6 +300,14 @@ impl SaddlePointPreconditioner {
         schur_into(&blocks, &inv_schur_diag, &mut schur)?;
         let amg = Amg::new(&schur.view(), params.pressure_amg)?;
         let velocity = velocity_inverse(&blocks.a, &inv_diag_a, &params.velocity)?;
+        let (a32, g32) = if params.single_precision && params.dofs_per_node == 4 {
+            (
+                Bsr32::from_csr(&blocks.a.view()),
+                Bsr32::from_csr(&blocks.g.view()),
+            )
+        } else {
+            (None, None)
+        };
         Ok(SaddlePointPreconditioner {
             params,
             blocks,
@@ -297,6 +316,8 @@ impl SaddlePointPreconditioner {
             schur,
             amg,
             velocity,
+            a32,
+            g32,
             scratch: Mutex::new(None),
         })
     }
@@ -319,6 +340,12 @@ impl SaddlePointPreconditioner {
             VelocityInverse::Ilu0(f) => f.update(&self.blocks.a.view())?,
             VelocityInverse::Amg(a) => a.update(&self.blocks.a.view())?,
             v => *v = velocity_inverse(&self.blocks.a, &self.inv_diag_a, &self.params.velocity)?,
+        }
+        if let Some(a32) = &mut self.a32 {
+            a32.refill(&self.blocks.a.view());
+        }
+        if let Some(g32) = &mut self.g32 {
+            g32.refill(&self.blocks.g.view());
         }
         Ok(())
     }
@@ -357,7 +384,10 @@ impl SaddlePointPreconditioner {
                 .zip(r)
                 .zip(&self.inv_diag_a)
                 .for_each(|((z, r), d)| *z = r * d),
-            VelocityInverse::Chebyshev(s) => s.smooth(&self.blocks.a.view(), r, z, true, sm),
+            VelocityInverse::Chebyshev(s) => match &self.a32 {
+                Some(a32) => s.chebyshev(a32, r, z, true, sm),
+                None => s.smooth(&self.blocks.a.view(), r, z, true, sm),
+            },
             VelocityInverse::Ilu0(f) => f.apply(r, z),
             VelocityInverse::Amg(a) => a.apply(r, z),
         }
@@ -424,7 +454,10 @@ impl Preconditioner for SaddlePointPreconditioner {
             s.zp.iter_mut().zip(&dz).for_each(|(z, d)| *z += d);
         }
         // Velocity: r_u - G z_p, then the momentum solve.
-        self.blocks.g.view().spmv_add(-1.0, &s.zp, &mut s.ru);
+        match &self.g32 {
+            Some(g32) => g32.spmv_add(-1.0, &s.zp, &mut s.ru),
+            None => self.blocks.g.view().spmv_add(-1.0, &s.zp, &mut s.ru),
+        }
         let (ru, mut zu, mut sm) = (
             std::mem::take(&mut s.ru),
             std::mem::take(&mut s.zu),

@@ -205,45 +205,12 @@ impl Smoother {
         s: &mut SmootherScratch,
     ) {
         let n = b.len();
-        let (r, mut d, mut d2) = (&mut s.r[..n], &mut s.d[..n], &mut s.d2[..n]);
+        if let SmootherKind::Chebyshev { .. } = self.kind {
+            return self.chebyshev(a, b, x, zero_guess, s);
+        }
+        let r = &mut s.r[..n];
         match self.kind {
-            SmootherKind::Chebyshev {
-                degree,
-                ratio,
-                boost,
-            } => {
-                let hi = boost * self.lambda_max;
-                let lo = self.lambda_max / ratio;
-                let theta = 0.5 * (hi + lo);
-                let delta = 0.5 * (hi - lo);
-                let sigma = theta / delta;
-                let mut rho = 1.0 / sigma;
-                if zero_guess {
-                    r.copy_from_slice(b);
-                } else {
-                    a.residual(b, x, r);
-                }
-                // d = D^{-1} r / theta; x += d.
-                let id = &self.inv_diag;
-                x.par_iter_mut()
-                    .zip(d.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(i, (x, d))| {
-                        *d = id[i] * r[i] / theta;
-                        if zero_guess {
-                            *x = *d;
-                        } else {
-                            *x += *d;
-                        }
-                    });
-                for _ in 1..degree {
-                    let rho_new = 1.0 / (2.0 * sigma - rho);
-                    let (c1, c2) = (rho_new * rho, 2.0 * rho_new / delta);
-                    cheb_step(a, d, d2, r, x, id, c1, c2);
-                    std::mem::swap(&mut d, &mut d2);
-                    rho = rho_new;
-                }
-            }
+            SmootherKind::Chebyshev { .. } => unreachable!("handled above"),
             SmootherKind::Jacobi { omega, sweeps } => {
                 self.jacobi(a, b, x, zero_guess, sweeps, omega, r);
             }
@@ -263,6 +230,60 @@ impl Smoother {
                     }
                 }
             }
+        }
+    }
+
+    /// The Chebyshev polynomial of this smoother on any matrix storage of
+    /// the same values (e.g. a single-precision block copy of the matrix
+    /// it was built for). Panics unless the kind is Chebyshev.
+    pub fn chebyshev<O: ChebyshevOperator + ?Sized>(
+        &self,
+        a: &O,
+        b: &[f64],
+        x: &mut [f64],
+        zero_guess: bool,
+        s: &mut SmootherScratch,
+    ) {
+        let SmootherKind::Chebyshev {
+            degree,
+            ratio,
+            boost,
+        } = self.kind
+        else {
+            panic!("Smoother::chebyshev on a {:?} smoother", self.kind);
+        };
+        let n = b.len();
+        let (r, mut d, mut d2) = (&mut s.r[..n], &mut s.d[..n], &mut s.d2[..n]);
+        let hi = boost * self.lambda_max;
+        let lo = self.lambda_max / ratio;
+        let theta = 0.5 * (hi + lo);
+        let delta = 0.5 * (hi - lo);
+        let sigma = theta / delta;
+        let mut rho = 1.0 / sigma;
+        if zero_guess {
+            r.copy_from_slice(b);
+        } else {
+            a.residual(b, x, r);
+        }
+        // d = D^{-1} r / theta; x += d.
+        let id = &self.inv_diag;
+        x.par_iter_mut()
+            .zip(d.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (x, d))| {
+                *d = id[i] * r[i] / theta;
+                if zero_guess {
+                    *x = *d;
+                } else {
+                    *x += *d;
+                }
+            });
+        for _ in 1..degree {
+            let rho_new = 1.0 / (2.0 * sigma - rho);
+            let (c1, c2) = (rho_new * rho, 2.0 * rho_new / delta);
+            a.cheb_step(d, d2, r, x, id, c1, c2);
+            std::mem::swap(&mut d, &mut d2);
+            rho = rho_new;
         }
     }
 
@@ -303,39 +324,99 @@ fn gs_row(a: &CsrRef, b: &[f64], x: &mut [f64], inv_diag: &[f64], i: usize) {
     x[i] += s * inv_diag[i];
 }
 
-/// One fused Chebyshev step: `r -= A d`; `d2 = c1 d + c2 D^{-1} r`; `x += d2`.
-#[allow(clippy::too_many_arguments)]
-fn cheb_step(
-    a: &CsrRef,
-    d: &[f64],
-    d2: &mut [f64],
-    r: &mut [f64],
-    x: &mut [f64],
-    inv_diag: &[f64],
-    c1: f64,
-    c2: f64,
-) {
-    const CH: usize = 1024;
-    d2.par_chunks_mut(CH)
-        .zip(r.par_chunks_mut(CH))
-        .zip(x.par_chunks_mut(CH))
-        .enumerate()
-        .for_each(|(c, ((d2s, rs), xs))| {
-            let r0 = c * CH;
-            for k in 0..d2s.len() {
-                let i = r0 + k;
-                let (cols, vals) = a.row(i);
-                let mut ad = 0.0;
-                for (&j, &v) in cols.iter().zip(vals) {
-                    ad += v * d[j as usize];
+/// What the Chebyshev polynomial needs of a matrix: a residual and the
+/// fused step `r -= A d; d2 = c1 d + c2 D^{-1} r; x += d2` (one pass over
+/// the matrix).
+pub(crate) trait ChebyshevOperator: Sync {
+    /// `r = b - A x`.
+    fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]);
+    /// The fused step.
+    #[allow(clippy::too_many_arguments)]
+    fn cheb_step(
+        &self,
+        d: &[f64],
+        d2: &mut [f64],
+        r: &mut [f64],
+        x: &mut [f64],
+        inv_diag: &[f64],
+        c1: f64,
+        c2: f64,
+    );
+}
+
+impl ChebyshevOperator for CsrRef<'_> {
+    fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
+        CsrRef::residual(self, b, x, r)
+    }
+    fn cheb_step(
+        &self,
+        d: &[f64],
+        d2: &mut [f64],
+        r: &mut [f64],
+        x: &mut [f64],
+        inv_diag: &[f64],
+        c1: f64,
+        c2: f64,
+    ) {
+        let a = self;
+        const CH: usize = 1024;
+        d2.par_chunks_mut(CH)
+            .zip(r.par_chunks_mut(CH))
+            .zip(x.par_chunks_mut(CH))
+            .enumerate()
+            .for_each(|(c, ((d2s, rs), xs))| {
+                let r0 = c * CH;
+                for k in 0..d2s.len() {
+                    let i = r0 + k;
+                    let (cols, vals) = a.row(i);
+                    let mut ad = 0.0;
+                    for (&j, &v) in cols.iter().zip(vals) {
+                        ad += v * d[j as usize];
+                    }
+                    let ri = rs[k] - ad;
+                    rs[k] = ri;
+                    let dn = c1 * d[i] + c2 * inv_diag[i] * ri;
+                    d2s[k] = dn;
+                    xs[k] += dn;
                 }
-                let ri = rs[k] - ad;
-                rs[k] = ri;
-                let dn = c1 * d[i] + c2 * inv_diag[i] * ri;
-                d2s[k] = dn;
-                xs[k] += dn;
-            }
-        });
+            });
+    }
+}
+
+impl<const R: usize> ChebyshevOperator for super::bsr::Bsr32<R, R> {
+    fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
+        super::bsr::Bsr32::residual(self, b, x, r)
+    }
+    fn cheb_step(
+        &self,
+        d: &[f64],
+        d2: &mut [f64],
+        r: &mut [f64],
+        x: &mut [f64],
+        inv_diag: &[f64],
+        c1: f64,
+        c2: f64,
+    ) {
+        const CH: usize = 512;
+        d2.par_chunks_mut(R * CH)
+            .zip(r.par_chunks_mut(R * CH))
+            .zip(x.par_chunks_mut(R * CH))
+            .enumerate()
+            .for_each(|(c, ((d2s, rs), xs))| {
+                let a0 = c * CH;
+                for k in 0..d2s.len() / R {
+                    let ad = self.block_row_product(a0 + k, d);
+                    for (i, adi) in ad.iter().enumerate() {
+                        let (l, g) = (R * k + i, R * (a0 + k) + i);
+                        let ri = rs[l] - adi;
+                        rs[l] = ri;
+                        let dn = c1 * d[g] + c2 * inv_diag[g] * ri;
+                        d2s[l] = dn;
+                        xs[l] += dn;
+                    }
+                }
+            });
+    }
 }
 
 #[cfg(test)]
