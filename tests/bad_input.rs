@@ -592,6 +592,24 @@ fn table() -> Vec<Bad> {
             NotApplicable,
             "beams",
         ),
+        // ----- obstacle: system/caseSize, #included by blockMeshDict and
+        // beamProperties: the included file, its line, its entry.
+        b(
+            "caseSize missing semicolon (syntax error in an included file)",
+            "obstacle",
+            "system/caseSize",
+            Replace("ny 2;", "ny 2 }"),
+            Of("ny 2 }"),
+            "ny: expected ';' after entry 'ny'",
+        ),
+        b(
+            "caseSize unterminated string (syntax error in an included file)",
+            "obstacle",
+            "system/caseSize",
+            Replace("nz 2;", "nz \"2;"),
+            Of("nz \"2;"),
+            "nz: unterminated string",
+        ),
         // ----- fiber: free dynamic fibre --------------------------------
         b(
             "fibre area zero",

@@ -61,10 +61,7 @@ pub fn read_file_with(path: impl AsRef<Path>, opts: &ParseOptions) -> Result<Foa
             file: path.to_path_buf(),
         });
     }
-    parse_bytes(&bytes, path, opts).map_err(|e| match e.file() == path {
-        true => de::with_entry_path(e, &bytes),
-        false => e,
-    })
+    parse_bytes(&bytes, path, opts).map_err(|e| parser::with_entry_path_of(e, path, &bytes))
 }
 
 /// Parses dictionary text as if read from `path` (which locates includes

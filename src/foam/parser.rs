@@ -882,6 +882,7 @@ impl Parser<'_> {
         let mut sub = Lexer::new(&bytes, &path);
         let r = self.tokens(&mut sub, Until::Eof, out, false);
         self.include_depth -= 1;
+        // No entry path: the file holds a value's tokens, not entries.
         r
     }
 
@@ -919,7 +920,7 @@ impl Parser<'_> {
             },
         );
         self.include_depth -= 1;
-        r?;
+        r.map_err(|e| with_entry_path_of(e, path, bytes))?;
         let d = &mut self.stack[level];
         match saved_header {
             Some(h) => {
@@ -1698,6 +1699,18 @@ fn find_function_file(dir: &Path, name: &str, recursive: bool) -> Option<PathBuf
         .find_map(|d| find_function_file(d, name, true))
 }
 
+/// A syntax error found in the file `path` (whose text is `bytes`) with
+/// the key path of its place inside that file; errors of other files (an
+/// include nested deeper, which got its own) pass unchanged. Applied where
+/// each file's text is at hand: [`crate::foam::read_file_with`] for the
+/// file itself, the include directives for the files they read.
+pub(crate) fn with_entry_path_of(e: FoamError, path: &Path, bytes: &[u8]) -> FoamError {
+    match e.file() == path {
+        true => super::de::with_entry_path(e, bytes),
+        false => e,
+    }
+}
+
 /// Reads a file, or `name.gz` decompressed when only that exists (Debian
 /// compresses large tutorial files). `Ok(None)` when neither exists.
 pub(crate) fn read_maybe_gz(path: &Path) -> Result<Option<Vec<u8>>, std::io::Error> {
@@ -1957,6 +1970,48 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("include cycle"), "{e}");
+    }
+
+    #[test]
+    fn syntax_errors_in_included_files_get_their_entry_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let sys = dir.path().join("case/system");
+        std::fs::create_dir_all(&sys).unwrap();
+        let main = sys.join("controlDict");
+        let (inner, deeper) = (sys.join("inner"), sys.join("deeper"));
+        std::fs::write(&main, "a 1;\nouter\n{\n    #include \"inner\"\n}\n").unwrap();
+        let read = || crate::foam::read_file(&main).unwrap_err().to_string();
+        // The key path is the one inside the included file, not the
+        // including one's (`outer/...`).
+        std::fs::write(&inner, "x 1;\nsizes\n{\n    ny 2 }\n").unwrap();
+        let e = read();
+        assert!(
+            e.starts_with(&format!(
+                "{}:4:9: sizes/ny: expected ';' after entry 'ny', found '}}'",
+                inner.display()
+            )),
+            "{e}"
+        );
+        // Nested includes: the innermost file's path, given once.
+        std::fs::write(&inner, "x 1;\nmid { #include \"deeper\" }\n").unwrap();
+        std::fs::write(&deeper, "d { e { f 3 } }\n").unwrap();
+        let e = read();
+        assert!(
+            e.starts_with(&format!(
+                "{}:1:12: d/e/f: expected ';' after entry 'f', found '}}'",
+                deeper.display()
+            )),
+            "{e}"
+        );
+        // An include inside an entry's value reads tokens, not entries:
+        // the place only, no key path made up from the tokens.
+        std::fs::write(&main, "a ( #include \"inner\" );\n").unwrap();
+        std::fs::write(&inner, "1 2\n3 \"open\n").unwrap();
+        let e = read();
+        assert!(
+            e.starts_with(&format!("{}:2:3: unterminated string", inner.display())),
+            "{e}"
+        );
     }
 
     #[test]
