@@ -327,8 +327,9 @@ impl NativeSeries {
     }
 }
 
-/// OpenFOAM's written times (directories with a `U`), ascending.
-fn openfoam_times(case: &Path) -> Vec<(f64, PathBuf)> {
+/// OpenFOAM's written times of `case` (directories named by a number that
+/// hold a `U`), ascending by time.
+pub(crate) fn openfoam_times(case: &Path) -> Vec<(f64, PathBuf)> {
     let mut t: Vec<(f64, PathBuf)> = std::fs::read_dir(case)
         .into_iter()
         .flatten()
@@ -713,6 +714,30 @@ fn plot(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn openfoam_times_are_numbered_dirs_with_u_in_time_order() {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, with_u) in [
+            ("10", true),
+            ("2", false),
+            ("0.5", true),
+            ("0", true),
+            ("constant", true),
+            ("1e-3", true),
+        ] {
+            std::fs::create_dir_all(dir.path().join(name)).unwrap();
+            if with_u {
+                std::fs::write(dir.path().join(name).join("U"), "").unwrap();
+            }
+        }
+        // A file named like a time is not a time directory.
+        std::fs::write(dir.path().join("3"), "").unwrap();
+        let t = openfoam_times(dir.path());
+        let times: Vec<f64> = t.iter().map(|x| x.0).collect();
+        assert_eq!(times, [0.0, 1e-3, 0.5, 10.0]);
+        assert_eq!(t[3].1, dir.path().join("10"));
+    }
 
     #[test]
     fn cell_to_point_reproduces_linear_fields_inside() {

@@ -2,7 +2,7 @@
 //! `fbi run CASE --fluid openfoam` (pimpleFoam + the beam sidecar) in a
 //! child process.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use anyhow::Context;
@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use super::process::{run_child, tail, ChildRun, ProcessPeak};
 use super::{line_l2, line_x, resized_copy, set_entries, LINE_SAMPLES};
-use crate::sidecar::compare::sample_cell_field;
+use crate::sidecar::compare::{openfoam_times, sample_cell_field};
 use crate::sidecar::launch::FoamEnv;
 use crate::sidecar::serve::load_hex;
 
@@ -146,21 +146,6 @@ pub struct FoamPoint {
     pub maxrss_bytes: u64,
 }
 
-/// Written time directories of a case (those with a `U`), ascending.
-fn written_times(case: &Path) -> Vec<(f64, PathBuf)> {
-    let mut t: Vec<(f64, PathBuf)> = std::fs::read_dir(case)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let v: f64 = e.file_name().to_str()?.parse().ok()?;
-            e.path().join("U").is_file().then(|| (v, e.path()))
-        })
-        .collect();
-    t.sort_by(|a, b| a.0.total_cmp(&b.0));
-    t
-}
-
 /// The u_x line profile of OpenFOAM's written field in `dir`.
 fn foam_profile(mesh: &crate::mesh::HexMesh, dir: &Path) -> anyhow::Result<Vec<f64>> {
     let file = dir.join("U");
@@ -224,7 +209,7 @@ fn solve_openfoam(
     let run = run_openfoam_child(fbi, case, None)?;
     let steps = step_walls(&case.join("fbi/openfoam/monitor.csv"))?.len();
     let mesh = load_hex(&case.join("constant/polyMesh"))?;
-    let times = written_times(case);
+    let times = openfoam_times(case);
     anyhow::ensure!(
         times.len() >= 2,
         "{}: fewer than two written times",
