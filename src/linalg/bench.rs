@@ -12,7 +12,9 @@
 //! matrix, and the peak resident memory (VmHWM). Targets on 2 threads at
 //! 105k nodes: set-up < 0.5 s, < 20 iterations, solve < 0.3 s; the
 //! iteration count should stay within a few iterations across the meshes
-//! (h-independence).
+//! (h-independence). The figures come as report tables (text, and the
+//! report's JSON under `--json`): one row per mesh, the finest mesh's
+//! preconditioners side by side.
 
 use std::time::Instant;
 
@@ -23,7 +25,7 @@ use super::csr::CsrMatrix;
 use super::ilu::Ilu0;
 use super::krylov::{pcg, KrylovParams, Preconditioner};
 use super::testing::{channel, eliminate, patch_nodes, q1_matrix, Q1Problem};
-use crate::report::{Check, Report};
+use crate::report::{Cell, Check, Report, RowLengthError, Table};
 
 /// One mesh of the benchmark.
 #[derive(Clone, Debug, Serialize)]
@@ -230,25 +232,18 @@ pub fn bench_amg() -> anyhow::Result<Report> {
     let params = AmgParams::default();
     let mut report = Report::new("amg");
     let mut runs = Vec::new();
+    let mut base = Vec::new();
     for cpu in [8, 16, 32] {
         let (run, a, b) = laplace_run(cpu, &params)?;
-        eprintln!(
-            "amg: {:?} cells, {} unknowns: set-up {:.3} s, {} iterations, solve {:.3} s, levels {:?}",
-            run.cells, run.unknowns, run.setup_seconds, run.iterations, run.solve_seconds, run.amg.rows
-        );
+        eprintln!("amg: {} done", cells_text(run.cells));
         if cpu == 32 {
-            let base = baselines(&a, &b)?;
-            for bl in &base {
-                eprintln!(
-                    "amg: baseline {}: {} iterations, {:.3} s",
-                    bl.name, bl.iterations, bl.solve_seconds
-                );
-            }
-            report.detail("baselines_96x32x32", &base);
+            base = baselines(&a, &b)?;
+            eprintln!("amg: baselines at {} done", cells_text(run.cells));
         }
         runs.push(run);
     }
     let fine = runs.last().expect("three runs");
+    report.detail("baselines_96x32x32", &base);
     let its: Vec<usize> = runs.iter().map(|r| r.iterations).collect();
     let spread = its.iter().max().unwrap() - its.iter().min().unwrap();
     report
@@ -288,8 +283,142 @@ pub fn bench_amg() -> anyhow::Result<Report> {
     report
         .detail("threads", rayon::current_num_threads())
         .detail("runs", &runs)
-        .detail("peak_memory_bytes", peak);
+        .detail("peak_memory_bytes", peak)
+        .table(amg_table(&runs)?)
+        .table(preconditioner_table(fine, &base)?);
     Ok(report)
+}
+
+/// `24x8x8`.
+fn cells_text(c: [usize; 3]) -> String {
+    format!("{}x{}x{}", c[0], c[1], c[2])
+}
+
+/// Sizes joined by spaces (`105633 4052 143`).
+fn sizes_text(v: &[usize]) -> String {
+    v.iter().map(usize::to_string).collect::<Vec<_>>().join(" ")
+}
+
+/// One row per mesh of `fbi bench amg`.
+pub fn amg_table(runs: &[LaplaceRun]) -> Result<Table, RowLengthError> {
+    let mut t = Table::new(
+        "amg: SA-AMG-PCG on the Q1 Laplacian of the channel (rtol 1e-8)",
+        &[
+            "cells",
+            "unknowns",
+            "nnz",
+            "assembly_seconds",
+            "setup_seconds",
+            "update_seconds",
+            "vcycle_seconds",
+            "pcg_iterations",
+            "solve_seconds",
+            "relative_residual",
+            "operator_complexity",
+            "grid_complexity",
+            "level_rows",
+            "hierarchy_mb",
+        ],
+    );
+    for r in runs {
+        t.push(vec![
+            cells_text(r.cells).into(),
+            r.unknowns.into(),
+            r.nnz.into(),
+            r.assembly_seconds.into(),
+            r.setup_seconds.into(),
+            r.update_seconds.into(),
+            r.vcycle_seconds.into(),
+            r.iterations.into(),
+            r.solve_seconds.into(),
+            r.relative_residual.into(),
+            r.amg.operator_complexity.into(),
+            r.amg.grid_complexity.into(),
+            sizes_text(&r.amg.rows).into(),
+            (r.hierarchy_bytes as f64 / 1e6).into(),
+        ])?;
+    }
+    Ok(t)
+}
+
+/// The AMG run of one mesh and the baselines on its matrix, one row per
+/// preconditioner.
+pub fn preconditioner_table(
+    amg: &LaplaceRun,
+    baselines: &[BaselineRun],
+) -> Result<Table, RowLengthError> {
+    let mut t = Table::new(
+        format!(
+            "amg: preconditioners of PCG at {} (same matrix, rtol 1e-8)",
+            cells_text(amg.cells)
+        ),
+        &[
+            "preconditioner",
+            "setup_seconds",
+            "pcg_iterations",
+            "solve_seconds",
+            "relative_residual",
+            "converged",
+        ],
+    );
+    let yes_no = |c: bool| Cell::from(if c { "yes" } else { "no" });
+    t.push(vec![
+        "amg".into(),
+        amg.setup_seconds.into(),
+        amg.iterations.into(),
+        amg.solve_seconds.into(),
+        amg.relative_residual.into(),
+        yes_no(amg.relative_residual <= 1e-8),
+    ])?;
+    for b in baselines {
+        t.push(vec![
+            b.name.into(),
+            b.setup_seconds.into(),
+            b.iterations.into(),
+            b.solve_seconds.into(),
+            b.relative_residual.into(),
+            yes_no(b.converged),
+        ])?;
+    }
+    Ok(t)
+}
+
+/// One row per velocity solver and mesh of `fbi bench amg-saddle`.
+pub fn saddle_table(runs: &[SaddleRun]) -> Result<Table, RowLengthError> {
+    let mut t = Table::new(
+        "amg-saddle: FGMRES(60) with the block preconditioner on the Q1-Q1 Stokes system (rtol 1e-8)",
+        &[
+            "velocity",
+            "cells",
+            "unknowns",
+            "nnz",
+            "setup_seconds",
+            "setup_cpu_seconds",
+            "update_seconds",
+            "fgmres_iterations",
+            "solve_seconds",
+            "solve_cpu_seconds",
+            "relative_residual",
+            "schur_level_rows",
+        ],
+    );
+    for r in runs {
+        t.push(vec![
+            r.velocity.as_str().into(),
+            cells_text(r.cells).into(),
+            r.unknowns.into(),
+            r.nnz.into(),
+            r.setup_seconds.into(),
+            r.setup_cpu_seconds.into(),
+            r.update_seconds.into(),
+            r.iterations.into(),
+            r.solve_seconds.into(),
+            r.solve_cpu_seconds.into(),
+            r.relative_residual.into(),
+            sizes_text(&r.schur_levels).into(),
+        ])?;
+    }
+    Ok(t)
 }
 
 /// One velocity-solver variant of `fbi bench amg-saddle`.
@@ -389,10 +518,7 @@ pub fn bench_saddle() -> anyhow::Result<Report> {
         let mut its = Vec::new();
         for cpu in [8, 16, 32] {
             let r = saddle_run(cpu, velocity)?;
-            eprintln!(
-                "amg-saddle: {:?} {:?}: set-up {:.2} s, update {:.2} s, {} iterations, solve {:.2} s (cpu {:.2} s)",
-                velocity, r.cells, r.setup_seconds, r.update_seconds, r.iterations, r.solve_seconds, r.solve_cpu_seconds
-            );
+            eprintln!("amg-saddle: {velocity:?} {} done", cells_text(r.cells));
             its.push(r.iterations);
             report.check(Check::at_most(
                 format!("relative residual {:?} {:?}", velocity, r.cells),
@@ -418,6 +544,69 @@ pub fn bench_saddle() -> anyhow::Result<Report> {
     report
         .detail("threads", rayon::current_num_threads())
         .detail("runs", &runs)
-        .detail("peak_memory_bytes", peak);
+        .detail("peak_memory_bytes", peak)
+        .table(saddle_table(&runs)?);
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::VelocitySolver;
+
+    /// The column named `name` of row `row`.
+    fn cell<'a>(t: &'a Table, row: usize, name: &str) -> &'a Cell {
+        let j = t.columns.iter().position(|c| c == name).unwrap();
+        &t.rows[row][j]
+    }
+
+    #[test]
+    fn bench_tables_carry_the_runs_figures() {
+        let (run, a, b) = laplace_run(2, &AmgParams::default()).unwrap();
+        let t = amg_table(std::slice::from_ref(&run)).unwrap();
+        assert_eq!(t.rows.len(), 1);
+        assert_eq!(cell(&t, 0, "cells"), &Cell::from("6x2x2"));
+        assert_eq!(cell(&t, 0, "unknowns"), &Cell::from(run.unknowns));
+        assert_eq!(cell(&t, 0, "pcg_iterations"), &Cell::from(run.iterations));
+        assert_eq!(
+            cell(&t, 0, "relative_residual"),
+            &Cell::from(run.relative_residual)
+        );
+        assert_eq!(
+            cell(&t, 0, "level_rows"),
+            &Cell::from(sizes_text(&run.amg.rows))
+        );
+        assert!(run.relative_residual <= 1e-8);
+
+        let base = baselines(&a, &b).unwrap();
+        let t = preconditioner_table(&run, &base).unwrap();
+        let names: Vec<&Cell> = (0..3).map(|k| cell(&t, k, "preconditioner")).collect();
+        assert_eq!(names, [&"amg".into(), &"jacobi".into(), &"ilu0".into()]);
+        for (k, bl) in base.iter().enumerate() {
+            assert_eq!(
+                cell(&t, k + 1, "pcg_iterations"),
+                &Cell::from(bl.iterations)
+            );
+            assert_eq!(
+                cell(&t, k + 1, "converged"),
+                &Cell::from(if bl.converged { "yes" } else { "no" })
+            );
+        }
+        assert_eq!(cell(&t, 0, "converged"), &Cell::from("yes"));
+
+        let r = saddle_run(2, VelocitySolver::Ilu0).unwrap();
+        let t = saddle_table(std::slice::from_ref(&r)).unwrap();
+        assert_eq!(cell(&t, 0, "velocity"), &Cell::from("Ilu0"));
+        assert_eq!(cell(&t, 0, "fgmres_iterations"), &Cell::from(r.iterations));
+        assert_eq!(cell(&t, 0, "unknowns"), &Cell::from(r.unknowns));
+        // The report carries the table to text and JSON.
+        let mut rep = Report::new("amg-saddle");
+        rep.table(t);
+        assert!(rep.to_table().contains("fgmres_iterations"));
+        let v: serde_json::Value = serde_json::from_str(&rep.to_json_line()).unwrap();
+        assert_eq!(
+            v["tables"][0]["rows"][0][7],
+            serde_json::json!(r.iterations)
+        );
+    }
 }
