@@ -1040,8 +1040,9 @@ impl BeamModel {
                     radius[bi] = r;
                 }
             }
-            system.contact = Some(super::contact::BeamContact {
-                params: match c.formulation {
+            system.contact = Some(super::contact::BeamContact::new(
+                &system,
+                match c.formulation {
                     ContactFormulationName::PointToPoint => {
                         super::contact::ContactParams::point_to_point(c.penalty)
                     }
@@ -1051,7 +1052,7 @@ impl BeamModel {
                 },
                 body,
                 radius,
-            });
+            ));
         }
         let mut monitors = Vec::new();
         for (name, m) in &cfg.monitors {

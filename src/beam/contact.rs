@@ -75,16 +75,19 @@ impl ContactParams {
 }
 
 /// The contact model of a beam system: which beams take part, as which
-/// body, with which radius.
+/// body, with which radius. Built by [`BeamContact::new`], which also
+/// finds the free beam ends once (they follow from the topology alone).
 #[derive(Clone, Debug)]
 pub struct BeamContact {
     pub params: ContactParams,
     /// Per system beam: the contact body it belongs to (`None`: no
     /// contact). Beams of one body (the segments of a polyline) do not
     /// touch each other: self-contact is not modelled.
-    pub body: Vec<Option<usize>>,
+    body: Vec<Option<usize>>,
     /// Per system beam: radius of the circular cross-section (m).
-    pub radius: Vec<f64>,
+    radius: Vec<f64>,
+    /// Per system beam: whether its start and end are free ends.
+    free_ends: Vec<[bool; 2]>,
 }
 
 /// How the closest-point problem of an element pair ended.
@@ -357,7 +360,63 @@ fn element_box(h: &HermiteElement, grow: f64) -> ([f64; 3], [f64; 3]) {
     (lo, hi)
 }
 
+/// Per system beam: whether its start and end are free ends, i.e. not
+/// shared with another beam of the same contact body (a polyline's inner
+/// corners are not ends). Reference positions decide, so the answer is
+/// the same for every state.
+fn free_ends(sys: &BeamSystem, body: &[Option<usize>]) -> Vec<[bool; 2]> {
+    let ends = |b: usize| {
+        let r = &sys.beams[b].elements;
+        [
+            sys.elements[r.start].reference().d1,
+            sys.elements[r.end - 1].reference().d2,
+        ]
+    };
+    (0..sys.beams.len())
+        .map(|b| {
+            let [p0, p1] = ends(b);
+            let tol = 1e-9 * (p1 - p0).norm().max(f64::MIN_POSITIVE);
+            let shared = |p: Vector3<f64>| {
+                (0..sys.beams.len()).any(|o| {
+                    o != b
+                        && body[o].is_some()
+                        && body[o] == body[b]
+                        && ends(o).iter().any(|q| (q - p).norm() <= tol)
+                })
+            };
+            [!shared(p0), !shared(p1)]
+        })
+        .collect()
+}
+
 impl BeamContact {
+    /// The contact model of `sys` with per-beam `body` and `radius` (one
+    /// entry per system beam).
+    pub fn new(
+        sys: &BeamSystem,
+        params: ContactParams,
+        body: Vec<Option<usize>>,
+        radius: Vec<f64>,
+    ) -> Self {
+        let free_ends = free_ends(sys, &body);
+        BeamContact {
+            params,
+            body,
+            radius,
+            free_ends,
+        }
+    }
+
+    /// Per system beam: the contact body (`None`: no contact).
+    pub fn body(&self) -> &[Option<usize>] {
+        &self.body
+    }
+
+    /// Per system beam: the cross-section radius (m).
+    pub fn radius(&self) -> &[f64] {
+        &self.radius
+    }
+
     /// Element pairs of different bodies whose grown boxes overlap (sweep
     /// along x), without pairs that share DoFs (joined elements).
     pub fn candidates(&self, sys: &BeamSystem, st: &BeamState) -> Vec<[usize; 2]> {
@@ -437,40 +496,11 @@ impl BeamContact {
         best.into_values().collect()
     }
 
-    /// Per system beam: whether its start and end are free ends, i.e. not
-    /// shared with another beam of the same body (a polyline's inner
-    /// corners are not ends).
-    fn free_ends(&self, sys: &BeamSystem) -> Vec<[bool; 2]> {
-        let ends = |b: usize| {
-            let r = &sys.beams[b].elements;
-            [
-                sys.elements[r.start].reference().d1,
-                sys.elements[r.end - 1].reference().d2,
-            ]
-        };
-        (0..sys.beams.len())
-            .map(|b| {
-                let [p0, p1] = ends(b);
-                let tol = 1e-9 * (p1 - p0).norm().max(f64::MIN_POSITIVE);
-                let shared = |p: Vector3<f64>| {
-                    (0..sys.beams.len()).any(|o| {
-                        o != b
-                            && self.body[o].is_some()
-                            && self.body[o] == self.body[b]
-                            && ends(o).iter().any(|q| (q - p).norm() <= tol)
-                    })
-                };
-                [!shared(p0), !shared(p1)]
-            })
-            .collect()
-    }
-
     /// The deepest end point contact of the pair: a free end of either
     /// element projected onto the other.
     fn end_terms(
         &self,
         sys: &BeamSystem,
-        free: &[[bool; 2]],
         (e1, h1): (usize, &HermiteElement),
         (e2, h2): (usize, &HermiteElement),
         radii: f64,
@@ -479,10 +509,10 @@ impl BeamContact {
             let b = sys.elements[e].beam;
             let r = &sys.beams[b].elements;
             let mut xs = Vec::new();
-            if e == r.start && free[b][0] {
+            if e == r.start && self.free_ends[b][0] {
                 xs.push(-1.0);
             }
-            if e == r.end - 1 && free[b][1] {
+            if e == r.end - 1 && self.free_ends[b][1] {
                 xs.push(1.0);
             }
             xs
@@ -508,14 +538,13 @@ impl BeamContact {
     /// Point-to-point: a point on a node is counted once.
     fn evaluate_point_to_point(&self, sys: &BeamSystem, st: &BeamState) -> Vec<PairTerms> {
         let beam_of = |e: usize| sys.elements[e].beam;
-        let free = self.free_ends(sys);
         let mut out: Vec<PairTerms> = Vec::new();
         for [e1, e2] in self.candidates(sys, st) {
             let (b1, b2) = (beam_of(e1), beam_of(e2));
             let radii = self.radius[b1] + self.radius[b2];
             let (h1, h2) = (sys.element_hermite(e1, st), sys.element_hermite(e2, st));
             let Some(t) = pair_terms(&h1, &h2, radii, self.params.penalty, [e1, e2])
-                .or_else(|| self.end_terms(sys, &free, (e1, &h1), (e2, &h2), radii))
+                .or_else(|| self.end_terms(sys, (e1, &h1), (e2, &h2), radii))
             else {
                 continue;
             };

@@ -236,7 +236,9 @@ pub struct NewtonParams {
     pub residual_tol: f64,
     /// Converged when the max increment <= increment_tol * model size (default 1e-12).
     pub increment_tol: f64,
-    /// Static analysis: how often a failed load step may be halved (default 8).
+    /// How often a failed step may be halved (default 8): a static load
+    /// step, or a dynamic step, which is then taken as two half steps
+    /// (each halved again if it fails, down to h / 2^max_halvings).
     pub max_halvings: usize,
     /// How often one Newton update may be halved because the residual
     /// norm did not decrease (backtracking; default 0: off).
@@ -356,6 +358,10 @@ pub struct StepReport {
     pub increments: Vec<f64>,
     /// Halvings of Newton updates by the line search.
     pub line_search_cuts: usize,
+    /// Dynamic steps: failed Newton solves that were split into two half
+    /// steps (0: the step was taken whole). `iterations` sums the
+    /// iterations of the sub-steps that converged.
+    pub halvings: usize,
 }
 
 /// Residual and tangent of the whole system.
@@ -1473,7 +1479,12 @@ impl BeamSystem {
     /// Completes a step from `prev` to the converged positions `st` at
     /// time t: generalized-alpha rates, rotational state at the inertia
     /// points, rigid-motion rates; `st` becomes the current state.
-    fn finish_step(&mut self, prev: &BeamState, mut st: BeamState, h: f64, t: f64) {
+    fn finish_step(&mut self, prev: &BeamState, st: BeamState, h: f64, t: f64) {
+        self.state = self.finished(prev, st, h, t);
+    }
+
+    /// The state [`finish_step`](Self::finish_step) makes current.
+    fn finished(&self, prev: &BeamState, mut st: BeamState, h: f64, t: f64) -> BeamState {
         let (v, vd, a) = self.accelerations(&st, prev, h);
         for i in 0..self.n_dofs() {
             if self.dof_kind[i] == DofKind::Translation {
@@ -1495,7 +1506,7 @@ impl BeamSystem {
         }
         self.apply_rigid_rates(&mut st, t);
         st.step = prev.step + 1;
-        self.state = st;
+        st
     }
 
     /// One generalized-alpha step of size h.
@@ -1503,7 +1514,13 @@ impl BeamSystem {
         self.step_with(h, &mut |_, _, _| {})
     }
 
-    /// One generalized-alpha step with an external contribution hook.
+    /// One generalized-alpha step with an external contribution hook. A
+    /// step whose Newton solve fails is taken as two half steps, each
+    /// split again on failure, at most `newton.max_halvings` levels deep:
+    /// some events are much faster than the step (a fibre slipping off a
+    /// post's tip releases the post, which springs back within a fraction
+    /// of it), and Newton from the start of the step does not reach a
+    /// solution that far away. On failure the state is unchanged.
     pub fn step_with(
         &mut self,
         h: f64,
@@ -1511,9 +1528,42 @@ impl BeamSystem {
     ) -> Result<StepReport, BeamError> {
         let prev = self.state.clone();
         let t = prev.time + h;
-        let (st, rep) = self.newton(&prev, t, Some(h), hook)?;
-        self.finish_step(&prev, st, h, t);
-        Ok(rep)
+        let mut report = StepReport {
+            time: t,
+            ..Default::default()
+        };
+        let mut st = self.substeps(&prev, t, 0, hook, &mut report)?;
+        st.step = prev.step + 1;
+        self.state = st;
+        Ok(report)
+    }
+
+    /// The converged state at time t from `prev`: one Newton solve, or,
+    /// when it fails and `depth < max_halvings`, two half steps.
+    fn substeps(
+        &self,
+        prev: &BeamState,
+        t: f64,
+        depth: usize,
+        hook: &mut ExternalHook<'_>,
+        report: &mut StepReport,
+    ) -> Result<BeamState, BeamError> {
+        let h = t - prev.time;
+        match self.newton(prev, t, Some(h), hook) {
+            Ok((st, rep)) => {
+                report.iterations += rep.iterations;
+                report.residuals = rep.residuals;
+                report.increments = rep.increments;
+                report.line_search_cuts += rep.line_search_cuts;
+                Ok(self.finished(prev, st, h, t))
+            }
+            Err(_) if depth < self.newton.max_halvings => {
+                report.halvings += 1;
+                let mid = self.substeps(prev, prev.time + 0.5 * h, depth + 1, hook, report)?;
+                self.substeps(&mid, t, depth + 1, hook, report)
+            }
+            Err(e) => Err(e),
+        }
     }
 }
 
@@ -1717,6 +1767,48 @@ mod tests {
         sys.set_state(saved);
         sys.step(0.05).unwrap();
         assert_eq!(&first, sys.state());
+    }
+
+    /// A dynamic step whose Newton solve fails is taken as two half steps:
+    /// the same state as two explicit half steps, one step on the counter;
+    /// with halving off the step fails and leaves the state alone.
+    #[test]
+    fn failed_dynamic_step_is_taken_as_two_half_steps() {
+        let (mut sys, _, _, _) = mixed_system();
+        // Loads large enough for a geometrically nonlinear step.
+        let mut c = sys.conditions.clone();
+        for f in &mut c.point_forces {
+            f.force = f.force.map(|x| 5.0 * x);
+        }
+        for m in &mut c.point_moments {
+            m.moment = m.moment.map(|x| 5.0 * x);
+        }
+        sys.set_conditions(c);
+        sys.initialize_accelerations().unwrap();
+        let h = 0.05;
+        let saved = sys.state().clone();
+        let mut halves = sys.clone();
+        let its: Vec<usize> = (0..2)
+            .map(|_| halves.step(0.5 * h).unwrap().iterations)
+            .collect();
+        let whole = sys.clone().step(h).unwrap();
+        let max_half = *its.iter().max().unwrap();
+        println!("whole step {} iterations, halves {its:?}", whole.iterations);
+        assert!(whole.iterations > max_half && whole.halvings == 0);
+        // Too few iterations for the whole step, enough for each half.
+        sys.newton.max_iterations = max_half;
+        let rep = sys.step(h).unwrap();
+        assert_eq!(rep.halvings, 1);
+        assert_eq!(rep.iterations, its.iter().sum::<usize>());
+        assert_eq!(sys.state().step, saved.step + 1);
+        let scale = halves.state().x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in sys.state().x.iter().zip(&halves.state().x) {
+            assert!((a - b).abs() <= 1e-12 * scale, "{a} vs {b}");
+        }
+        sys.set_state(saved.clone());
+        sys.newton.max_halvings = 0;
+        assert!(matches!(sys.step(h), Err(BeamError::NotConverged { .. })));
+        assert_eq!(sys.state(), &saved);
     }
 
     #[test]

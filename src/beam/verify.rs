@@ -1107,11 +1107,12 @@ pub fn contact_crossing_study(
         }],
         ..Default::default()
     });
-    sys.contact = Some(super::contact::BeamContact {
-        params: super::contact::ContactParams::point_to_point(penalty),
-        body: vec![Some(0), Some(1)],
-        radius: vec![s.radius; 2],
-    });
+    sys.contact = Some(super::contact::BeamContact::new(
+        &sys,
+        super::contact::ContactParams::point_to_point(penalty),
+        vec![Some(0), Some(1)],
+        vec![s.radius; 2],
+    ));
     let reps = sys.run_static(steps, 1.0)?;
     let c = sys.contact.as_ref().expect("contact set above");
     let pts = c.points(&sys, sys.state());
@@ -1213,11 +1214,12 @@ pub fn contact_impact_study(
         ],
         &[],
     )?;
-    sys.contact = Some(super::contact::BeamContact {
-        params: super::contact::ContactParams::point_to_point(penalty),
-        body: vec![Some(0), Some(1)],
-        radius: vec![radius; 2],
-    });
+    sys.contact = Some(super::contact::BeamContact::new(
+        &sys,
+        super::contact::ContactParams::point_to_point(penalty),
+        vec![Some(0), Some(1)],
+        vec![radius; 2],
+    ));
     {
         let nodes = sys.beams[1].nodes.clone();
         let st = sys.state_mut();
@@ -1345,11 +1347,12 @@ pub fn contact_winkler_study(n: usize) -> Result<WinklerRun, BeamError> {
         }],
         ..Default::default()
     });
-    sys.contact = Some(super::contact::BeamContact {
-        params: super::contact::ContactParams::gauss_point_to_segment(eps, 5),
-        body: vec![Some(0), Some(1)],
-        radius: vec![radius; 2],
-    });
+    sys.contact = Some(super::contact::BeamContact::new(
+        &sys,
+        super::contact::ContactParams::gauss_point_to_segment(eps, 5),
+        vec![Some(0), Some(1)],
+        vec![radius; 2],
+    ));
     sys.run_static(2, 1.0)?;
     let pts = sys
         .contact
