@@ -41,7 +41,7 @@ fn at(m: &MonitorCsv, column: &str, t: f64) -> f64 {
 }
 
 #[test]
-fn the_post_stops_the_fibre_and_bends() {
+fn the_post_holds_the_fibre_until_it_slips_over_the_tip() {
     let (steps, m) = run(false, None);
     // Regression (contact_scene_stalls_at_the_post_tip): the beam Newton
     // stalled at t = 1.22, when the fibre reached the post's tip, and the
