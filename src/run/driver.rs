@@ -173,6 +173,8 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
     }
     let bar = progress_bar(opts.progress, n_steps);
     bar.set_position(first_step);
+    // Without a terminal (logs, CI) a line every LOG_INTERVAL instead of the bar.
+    let mut log = (!opts.progress).then(|| LogProgress::new(first_step));
     let (mut t_coupling, mut t_fluid) = (0.0, 0.0);
     for step in first_step + 1..=n_steps {
         let t_step = Instant::now();
@@ -256,6 +258,9 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
         accumulate(&mut prof, &rec);
         bar.set_message(progress_message(&rec));
         bar.inc(1);
+        if let Some(l) = &mut log {
+            l.step(step, n_steps, &rec);
+        }
         summary.steps = step;
         summary.end_time = rec.time;
         if stop.is_some() {
@@ -823,6 +828,42 @@ fn progress_message(r: &StepRecord) -> String {
         s += &format!(", beam Newton {}", r.beam_iterations);
     }
     s
+}
+
+/// Seconds between progress lines when stderr is not a terminal.
+const LOG_INTERVAL: f64 = 30.0;
+
+/// Progress lines for logs: step, time, rate and the estimated time left.
+struct LogProgress {
+    start: Instant,
+    last: Instant,
+    first_step: u64,
+}
+
+impl LogProgress {
+    fn new(first_step: u64) -> Self {
+        let now = Instant::now();
+        LogProgress {
+            start: now,
+            last: now,
+            first_step,
+        }
+    }
+
+    fn step(&mut self, step: u64, n_steps: u64, rec: &StepRecord) {
+        if self.last.elapsed().as_secs_f64() < LOG_INTERVAL {
+            return;
+        }
+        self.last = Instant::now();
+        let secs = self.start.elapsed().as_secs_f64();
+        let per_step = secs / (step - self.first_step).max(1) as f64;
+        eprintln!(
+            "step {step}/{n_steps}, {}: {per_step:.2} s per step, {:.0} s elapsed, ~{:.0} s left",
+            progress_message(rec),
+            secs,
+            per_step * n_steps.saturating_sub(step) as f64
+        );
+    }
 }
 
 fn progress_bar(show: bool, n: u64) -> ProgressBar {
