@@ -156,6 +156,9 @@ pub(crate) struct BlockFgmres {
     bsr_current: bool,
     /// FGMRES vectors, kept between solves.
     krylov: FgmresWorkspace,
+    /// Addresses and lengths of the row pointer and column arrays last
+    /// checked by `CsrRef::new`.
+    checked_pattern: Option<(usize, usize, usize, usize)>,
 }
 
 impl LinearSolver {
@@ -203,6 +206,7 @@ impl LinearSolver {
                 bsr: None,
                 bsr_current: false,
                 krylov: FgmresWorkspace::default(),
+                checked_pattern: None,
             })),
             LinearSolverKind::Auto => unreachable!(),
         }
@@ -332,7 +336,21 @@ impl LinearSolver {
                 })
             }
             LinearSolver::Block(bf) => {
-                let m = CsrRef::new(n, n, row_ptr, col, values).map_err(LinearError::Block)?;
+                // The pattern is checked once; later solves on the same
+                // arrays (same addresses and lengths) skip the check.
+                let key = (
+                    row_ptr.as_ptr() as usize,
+                    row_ptr.len(),
+                    col.as_ptr() as usize,
+                    col.len(),
+                );
+                let m = if bf.checked_pattern == Some(key) && values.len() == col.len() {
+                    CsrRef::new_prechecked(n, n, row_ptr, col, values)
+                } else {
+                    let m = CsrRef::new(n, n, row_ptr, col, values).map_err(LinearError::Block)?;
+                    bf.checked_pattern = Some(key);
+                    m
+                };
                 bf.solve(&m, b, x, loose)
             }
         }

@@ -95,6 +95,30 @@ impl<'a> CsrRef<'a> {
         })
     }
 
+    /// A view of arrays the caller has checked before ([`CsrRef::new`] on
+    /// the same pattern): the check reads every column index, 2 % of a
+    /// 96x32x32 fluid run when repeated per solve.
+    pub(crate) fn new_prechecked(
+        nrows: usize,
+        ncols: usize,
+        row_ptr: &'a [usize],
+        col: &'a [u32],
+        val: &'a [f64],
+    ) -> Self {
+        debug_assert!(check(nrows, ncols, row_ptr, col, val).is_ok());
+        assert!(
+            row_ptr.len() == nrows + 1 && val.len() == col.len(),
+            "CsrRef::new_prechecked: array lengths"
+        );
+        CsrRef {
+            nrows,
+            ncols,
+            row_ptr,
+            col,
+            val,
+        }
+    }
+
     pub fn nrows(&self) -> usize {
         self.nrows
     }
