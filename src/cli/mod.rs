@@ -197,7 +197,7 @@ pub fn benchmarks() -> Vec<Task> {
         },
         Task {
             name: "obstacle-convergence",
-            about: "obstacle: steady u_x along the line through the beam at h = 1/4, 1/8, 1/16 (1/32 with FBI_BENCH_OBSTACLE_32=1), native and OpenFOAM, L2 error vs finest, time, memory; CSV + SVG",
+            about: "obstacle: steady u_x along the line through the beam at h = 1/4, 1/8, 1/16, 1/32 (FBI_BENCH_OBSTACLE_32=0: to 1/16), native and OpenFOAM, L2 error vs finest, time, memory; CSV + SVG",
             run: crate::run::bench::obstacle_convergence,
         },
         Task {

@@ -261,6 +261,88 @@ impl<const R: usize, const C: usize> Bsr32<R, C> {
     }
 }
 
+impl<const R: usize> Bsr32<R, R> {
+    /// One fused Chebyshev step `r -= A d; d2 = c1 d + c2 D^{-1} r; x +=
+    /// d2` (see [`super::smoother`]), one pass over the matrix.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn chebyshev_step(
+        &self,
+        d: &[f64],
+        d2: &mut [f64],
+        r: &mut [f64],
+        x: &mut [f64],
+        inv_diag: &[f64],
+        c1: f64,
+        c2: f64,
+    ) {
+        let n = self.nrows();
+        assert!(
+            d.len() == n && d2.len() == n && r.len() == n && x.len() == n && inv_diag.len() == n,
+            "bsr chebyshev step: vector lengths"
+        );
+        let fast = has_avx2_fma();
+        d2.par_chunks_mut(R * CHUNK)
+            .zip(r.par_chunks_mut(R * CHUNK))
+            .zip(x.par_chunks_mut(R * CHUNK))
+            .enumerate()
+            .for_each(|(c, ((d2s, rs), xs))| {
+                let a0 = c * CHUNK;
+                #[cfg(target_arch = "x86_64")]
+                if fast {
+                    // SAFETY: the CPU supports avx2 and fma (checked above).
+                    return unsafe {
+                        self.chebyshev_rows_avx2(a0, d, d2s, rs, xs, inv_diag, c1, c2)
+                    };
+                }
+                let _ = fast;
+                self.chebyshev_rows::<false>(a0, d, d2s, rs, xs, inv_diag, c1, c2)
+            });
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn chebyshev_rows<const FMA: bool>(
+        &self,
+        a0: usize,
+        d: &[f64],
+        d2s: &mut [f64],
+        rs: &mut [f64],
+        xs: &mut [f64],
+        inv_diag: &[f64],
+        c1: f64,
+        c2: f64,
+    ) {
+        for k in 0..d2s.len() / R {
+            let ad = self.block_row_product_with::<FMA>(a0 + k, d);
+            for (i, adi) in ad.iter().enumerate() {
+                let (l, g) = (R * k + i, R * (a0 + k) + i);
+                let ri = rs[l] - adi;
+                rs[l] = ri;
+                let dn = c1 * d[g] + c2 * inv_diag[g] * ri;
+                d2s[l] = dn;
+                xs[l] += dn;
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn chebyshev_rows_avx2(
+        &self,
+        a0: usize,
+        d: &[f64],
+        d2s: &mut [f64],
+        rs: &mut [f64],
+        xs: &mut [f64],
+        inv_diag: &[f64],
+        c1: f64,
+        c2: f64,
+    ) {
+        self.chebyshev_rows::<true>(a0, d, d2s, rs, xs, inv_diag, c1, c2)
+    }
+}
+
 impl<const R: usize> LinearOperator for Bsr32<R, R> {
     fn nrows(&self) -> usize {
         R * self.n

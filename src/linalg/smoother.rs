@@ -397,25 +397,7 @@ impl<const R: usize> ChebyshevOperator for super::bsr::Bsr32<R, R> {
         c1: f64,
         c2: f64,
     ) {
-        const CH: usize = 512;
-        d2.par_chunks_mut(R * CH)
-            .zip(r.par_chunks_mut(R * CH))
-            .zip(x.par_chunks_mut(R * CH))
-            .enumerate()
-            .for_each(|(c, ((d2s, rs), xs))| {
-                let a0 = c * CH;
-                for k in 0..d2s.len() / R {
-                    let ad = self.block_row_product(a0 + k, d);
-                    for (i, adi) in ad.iter().enumerate() {
-                        let (l, g) = (R * k + i, R * (a0 + k) + i);
-                        let ri = rs[l] - adi;
-                        rs[l] = ri;
-                        let dn = c1 * d[g] + c2 * inv_diag[g] * ri;
-                        d2s[l] = dn;
-                        xs[l] += dn;
-                    }
-                }
-            });
+        self.chebyshev_step(d, d2, r, x, inv_diag, c1, c2)
     }
 }
 
@@ -437,6 +419,36 @@ mod tests {
             l <= exact * (1.0 + 1e-12) && l > 0.97 * exact,
             "{l} vs {exact}"
         );
+    }
+
+    #[test]
+    fn chebyshev_on_the_single_precision_block_copy_matches_csr() {
+        use crate::linalg::testing::{patch_nodes, stokes_matrix, StokesProblem};
+        let m = crate::mesh::HexMesh::structured_box([4, 3, 3], [0.0; 3], [1.0; 3]);
+        let a = stokes_matrix(&m, &StokesProblem::default(), &patch_nodes(&m, &["xmin"]));
+        let av = a.view();
+        let b32 = crate::linalg::Bsr32::<4, 4>::from_csr(&av).unwrap();
+        let id = inverse_diagonal(&av).unwrap();
+        let s = Smoother::new(&av, SmootherKind::default(), &id, 2.0).unwrap();
+        let n = a.nrows();
+        let b: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).cos()).collect();
+        for zero_guess in [true, false] {
+            let (mut x1, mut x2) = (vec![0.5; n], vec![0.5; n]);
+            let mut sc = SmootherScratch::new(n);
+            s.chebyshev(&av, &b, &mut x1, zero_guess, &mut sc);
+            s.chebyshev(&b32, &b, &mut x2, zero_guess, &mut sc);
+            let scale = x1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let d = x1
+                .iter()
+                .zip(&x2)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            // Only the f32 rounding of the entries differs.
+            assert!(
+                d <= 1e-6 * scale && d > 0.0,
+                "zero_guess {zero_guess}: {d:e}"
+            );
+        }
     }
 
     #[test]

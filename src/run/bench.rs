@@ -17,8 +17,8 @@
 //!   channel 3 x 1 x 1, inflow 1, slip walls, rho 1, mu 0.004, the rigid
 //!   beam at x = 1.5, z = 0.5, y in [0, 0.5], eps = 1e4) solved for its
 //!   steady state (Newton on the steady equations with the inlet at full
-//!   speed) at h = 1/4, 1/8, 1/16 (and 1/32 with
-//!   `FBI_BENCH_OBSTACLE_32=1`). The u_x profile along the channel line
+//!   speed) at h = 1/4, 1/8, 1/16 and 1/32 (`FBI_BENCH_OBSTACLE_32=0`
+//!   stops at 1/16). The u_x profile along the channel line
 //!   y = 0.25, z = 0.5 (it crosses the beam at x = 1.5) is sampled at 385
 //!   points and compared, in the L2 norm over the line, with the finest
 //!   solution of the run: the reference is the finest mesh computed, so its
@@ -519,9 +519,11 @@ pub fn foam_steady_params() -> anyhow::Result<FoamSteadyParams> {
 
 /// `fbi bench obstacle-convergence`.
 pub fn obstacle_convergence() -> anyhow::Result<Report> {
-    let mut ns = vec![4, 8, 16];
-    if std::env::var_os("FBI_BENCH_OBSTACLE_32").is_some_and(|v| v == "1") {
-        ns.push(32);
+    // The paper's meshes; `FBI_BENCH_OBSTACLE_32=0` stops at 1/16 (the
+    // OpenFOAM run at 1/32 alone takes ~20 min here).
+    let mut ns = vec![4, 8, 16, 32];
+    if std::env::var_os("FBI_BENCH_OBSTACLE_32").is_some_and(|v| v == "0") {
+        ns.pop();
     }
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
     let params = foam_steady_params()?;
