@@ -382,6 +382,10 @@ pub fn set_entries(file: &Path, entries: &[(&str, String)]) -> anyhow::Result<()
     Ok(())
 }
 
+/// Largest steady obstacle solved by LU in `obstacle-convergence`
+/// (h = 1/8: 6.9k unknowns; at h = 1/16, 59k, LU took 44 s and 3.7 GB).
+const STEADY_DIRECT_MAX_UNKNOWNS: usize = 10_000;
+
 fn solve_steady_case(case: &Path, n: usize) -> anyhow::Result<(ConvergencePoint, Vec<f64>)> {
     reset_peak_memory();
     let wall = Instant::now();
@@ -396,9 +400,10 @@ fn solve_steady_case(case: &Path, n: usize) -> anyhow::Result<(ConvergencePoint,
     };
     params.newton.max_iterations = 40;
     let unknowns = 4 * mesh.n_points();
-    if unknowns <= 80_000 {
+    if unknowns <= STEADY_DIRECT_MAX_UNKNOWNS {
         // Steady Newton systems (no mass matrix) are hard for ILU(0)-GMRES;
-        // LU is affordable to h = 1/16 (59k unknowns).
+        // the block-preconditioned FGMRES serves them (h = 1/32: 5 Newton
+        // iterations, 35 s, 2.7 GB), LU only the small ones.
         params.linear = LinearSolverKind::Direct;
     }
     let mut fluid = FluidSolver::new(mesh.clone(), params, bcs)?;
