@@ -63,7 +63,7 @@ impl<const R: usize, const C: usize> Bsr32<R, C> {
     /// block column with all `C` components).
     pub fn from_csr(m: &CsrRef) -> Option<Self> {
         let (nr, nc) = (m.nrows(), m.ncols());
-        if nr % R != 0 || nc % C != 0 {
+        if !nr.is_multiple_of(R) || !nc.is_multiple_of(C) {
             return None;
         }
         let n = nr / R;
@@ -75,7 +75,7 @@ impl<const R: usize, const C: usize> Bsr32<R, C> {
         for a in 0..n {
             let r0 = R * a;
             let len = rp[r0 + 1] - rp[r0];
-            if len % C != 0 {
+            if !len.is_multiple_of(C) {
                 return None;
             }
             let c0 = &col[rp[r0]..rp[r0 + 1]];
