@@ -446,6 +446,45 @@ impl OneWayCoupling {
 
     /// One beam solve from `saved` with the fluid force `w force + old` and
     /// the implicit penalty damping -w eps K_BB v_b.
+    /// A fixed point's start: the beam force weight `w`, the previous
+    /// step's weighted force `(1 - w) f_n`, and the accelerator for this
+    /// step (kept across steps for its history).
+    fn fixed_point_start(&mut self, beams: &BeamModel, n: usize) -> (f64, Vec<f64>, Accelerator) {
+        let w = self.force_weight(beams);
+        let old: Vec<f64> = self
+            .beam_old
+            .as_ref()
+            .map_or(vec![0.0; n], |f| f.iter().map(|x| (1.0 - w) * x).collect());
+        let mut acc = self
+            .accelerator
+            .take()
+            .unwrap_or_else(|| Accelerator::new(&self.config));
+        acc.start_step(&self.config);
+        (w, old, acc)
+    }
+
+    /// The beam stage of a fixed-point iteration: the beam step under the
+    /// force `(force, old, w)` from `saved`, then the coupling geometry at
+    /// the new beam state; time, beam report and geometry go into `rep`.
+    fn beam_stage(
+        beams: &mut BeamModel,
+        coupler: &mut Coupler,
+        saved: &BeamState,
+        fp: (&[f64], &[f64], f64),
+        dt: f64,
+        (mesh, bins): (&crate::mesh::HexMesh, &CellBins),
+        rep: &mut CouplingStepReport,
+    ) -> Result<(), StepError> {
+        let t = Instant::now();
+        let br = Self::beam_solve(beams, coupler, saved, fp, dt)?;
+        rep.t_beam += t.elapsed().as_secs_f64();
+        rep.beam = Some(br);
+        let state = beams.system.state();
+        rep.geometry
+            .add(&coupler.update(mesh, bins, &beams.system, state)?);
+        Ok(())
+    }
+
     fn beam_solve(
         beams: &mut BeamModel,
         coupler: &Coupler,
@@ -497,28 +536,23 @@ impl OneWayCoupling {
         if self.beam_old.is_none() {
             self.beam_old = Some(coupler.beam_force(&uf, &saved.v));
         }
-        let w = self.force_weight(beams);
-        let old: Vec<f64> = self
-            .beam_old
-            .as_ref()
-            .map_or(vec![0.0; n], |f| f.iter().map(|x| (1.0 - w) * x).collect());
+        let (w, old, mut aitken) = self.fixed_point_start(beams, n);
         let g_old = self.fluid_old.clone().unwrap_or_default();
         let theta = fluid.params().theta;
         let mut force = coupler.beam_fluid_force(&uf, n);
-        let mut aitken = self
-            .accelerator
-            .take()
-            .unwrap_or_else(|| Accelerator::new(&self.config));
-        aitken.start_step(&self.config);
         for k in 1..=self.config.max_iterations {
-            let t = Instant::now();
-            let br = Self::beam_solve(beams, coupler, &saved, (&force, &old, w), dt)?;
-            rep.t_beam += t.elapsed().as_secs_f64();
-            rep.beam = Some(br);
+            let fp = (&force[..], &old[..], w);
+            Self::beam_stage(
+                beams,
+                coupler,
+                &saved,
+                fp,
+                dt,
+                (fluid.mesh(), bins),
+                &mut rep,
+            )?;
             rep.iterations = k;
             let state = beams.system.state();
-            rep.geometry
-                .add(&coupler.update(fluid.mesh(), bins, &beams.system, state)?);
             let vb = coupler.to_vectors(&state.v);
             fluid.restore(saved_fluid.clone())?;
             let terms = coupler.fluid_terms(theta, &vb, &g_old, n_nodes);
@@ -582,26 +616,20 @@ impl OneWayCoupling {
                 what: "fluid velocity",
             });
         }
-        let w = self.force_weight(beams);
-        let old: Vec<f64> = self
-            .beam_old
-            .as_ref()
-            .map_or(vec![0.0; n], |f| f.iter().map(|x| (1.0 - w) * x).collect());
+        let (w, old, mut aitken) = self.fixed_point_start(beams, n);
         let mut force = coupler.beam_fluid_force(&uf, n);
-        let mut aitken = self
-            .accelerator
-            .take()
-            .unwrap_or_else(|| Accelerator::new(&self.config));
-        aitken.start_step(&self.config);
         for k in 1..=self.config.max_iterations {
-            let t = Instant::now();
-            let br = Self::beam_solve(beams, coupler, &saved, (&force, &old, w), dt)?;
-            rep.t_beam += t.elapsed().as_secs_f64();
-            rep.beam = Some(br);
+            let fp = (&force[..], &old[..], w);
+            Self::beam_stage(
+                beams,
+                coupler,
+                &saved,
+                fp,
+                dt,
+                (fluid.flow_mesh(), bins),
+                &mut rep,
+            )?;
             rep.iterations = k;
-            let state = beams.system.state();
-            rep.geometry
-                .add(&coupler.update(fluid.flow_mesh(), bins, &beams.system, state)?);
             let new = coupler.beam_fluid_force(&uf, n);
             let (r, rel) = force_change(&new, &force);
             rep.residuals.push(rel);

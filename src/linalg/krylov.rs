@@ -290,13 +290,14 @@ fn multi_dot(v: &[Vec<f64>], w: &[f64], h: &mut [f64]) -> f64 {
     ww
 }
 
-/// `w += sum_i c_i v_i` in one pass.
-fn multi_axpy(c: &[f64], v: &[Vec<f64>], w: &mut [f64]) {
+/// `w += alpha sum_i c_i v_i` in one pass.
+fn multi_axpy(alpha: f64, c: &[f64], v: &[Vec<f64>], w: &mut [f64]) {
     w.par_chunks_mut(VCHUNK).enumerate().for_each(|(ch, wc)| {
         let (r0, len) = (ch * VCHUNK, wc.len());
         for (ci, vi) in c.iter().zip(v) {
+            let a = alpha * ci;
             for (x, y) in wc.iter_mut().zip(&vi[r0..r0 + len]) {
-                *x += ci * y;
+                *x += a * y;
             }
         }
     });
@@ -386,17 +387,14 @@ pub fn fgmres_in(
             // Classical Gram–Schmidt against v_0..v_k, twice if needed.
             let hcol = &mut hk[..k + 1];
             let w0 = multi_dot(v, w, hcol).sqrt();
-            hcol.iter_mut().for_each(|c| *c = -*c);
-            multi_axpy(hcol, v, w);
-            hcol.iter_mut().for_each(|c| *c = -*c);
+            multi_axpy(-1.0, hcol, v, w);
             let mut wn = norm(w);
             if wn < 0.5 * w0 {
                 let c = &mut ck[..k + 1];
                 multi_dot(v, w, c);
-                c.iter_mut().for_each(|c| *c = -*c);
-                multi_axpy(c, v, w);
+                multi_axpy(-1.0, c, v, w);
                 for (hi, ci) in hcol.iter_mut().zip(c.iter()) {
-                    *hi -= ci;
+                    *hi += ci;
                 }
                 wn = norm(w);
             }
@@ -454,7 +452,7 @@ pub fn fgmres_in(
             }
             y[i] = s / h[i][i];
         }
-        multi_axpy(&y, z, x);
+        multi_axpy(1.0, &y, z, x);
     }
 }
 

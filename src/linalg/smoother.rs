@@ -205,17 +205,13 @@ impl Smoother {
         s: &mut SmootherScratch,
     ) {
         let n = b.len();
-        if let SmootherKind::Chebyshev { .. } = self.kind {
-            return self.chebyshev(a, b, x, zero_guess, s);
-        }
-        let r = &mut s.r[..n];
         match self.kind {
-            SmootherKind::Chebyshev { .. } => unreachable!("handled above"),
+            SmootherKind::Chebyshev { .. } => self.chebyshev(a, b, x, zero_guess, s),
             SmootherKind::Jacobi { omega, sweeps } => {
-                self.jacobi(a, b, x, zero_guess, sweeps, omega, r);
+                self.jacobi(a, b, x, zero_guess, sweeps, omega, &mut s.r[..n]);
             }
             SmootherKind::L1Jacobi { sweeps } => {
-                self.jacobi(a, b, x, zero_guess, sweeps, 1.0, r);
+                self.jacobi(a, b, x, zero_guess, sweeps, 1.0, &mut s.r[..n]);
             }
             SmootherKind::SymmetricGaussSeidel { sweeps } => {
                 if zero_guess {
