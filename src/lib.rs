@@ -16,11 +16,16 @@
 //! | [`sidecar`] | the OpenFOAM path: exchange protocol and the beam sidecar |
 //! | [`case`] | a case directory turned into typed configuration |
 //! | [`output`] | VTU/PVD, CSV monitors, plots |
+//! | [`run`] | the `fbi run` driver: scene set-up, time loop, restart, output |
+//! | [`compare`] | `fbi compare`: the native and the OpenFOAM path on one case |
+//! | [`verify`], [`bench`] | the harness: `fbi verify` / `fbi bench` cases, above the solvers |
 //! | [`report`] | the JSON contract of `fbi verify` / `fbi bench` |
 
 pub mod beam;
+pub mod bench;
 pub mod case;
 pub mod cli;
+pub mod compare;
 pub mod coupling;
 pub mod fluid;
 pub mod function;
@@ -32,4 +37,4 @@ pub mod quadrature;
 pub mod report;
 pub mod run;
 pub mod sidecar;
-pub mod stability;
+pub mod verify;

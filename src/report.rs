@@ -22,6 +22,15 @@ pub enum Cmp {
     AtLeast,
 }
 
+/// A named verification or benchmark: what `fbi verify NAME` /
+/// `fbi bench NAME` runs (the registries are [`crate::verify::tasks`] and
+/// [`crate::bench::tasks`]).
+pub struct Task {
+    pub name: &'static str,
+    pub about: &'static str,
+    pub run: fn() -> anyhow::Result<Report>,
+}
+
 /// One measured quantity against its acceptance limit.
 #[derive(Clone, Debug, Serialize)]
 pub struct Check {

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use fbi::beam::contact::Formulation;
-use fbi::beam::verify::{contact_crossing_study, verify_contact, CrossingSetup};
+use fbi::verify::beam::{contact_crossing_study, verify_contact, CrossingSetup};
 use fbi::case::beams::parse_beam_case;
 
 #[test]

@@ -1,7 +1,7 @@
 //! Cheap versions of `fbi verify beam-energy` and `beam-dynamics`.
 
 use fbi::beam::system::ElementType;
-use fbi::beam::verify::*;
+use fbi::verify::beam::*;
 
 #[test]
 fn linear_vibration_conserves_energy_to_round_off() {

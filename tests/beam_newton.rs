@@ -1,7 +1,7 @@
 //! Newton's method with the consistent tangents converges quadratically.
 
 use fbi::beam::system::ElementType;
-use fbi::beam::verify::{convergence_order, newton_study};
+use fbi::verify::beam::{convergence_order, newton_study};
 
 #[test]
 fn newton_converges_quadratically() {

@@ -2,7 +2,7 @@
 //! `beam-tipforce`, `beam-45bend`).
 
 use fbi::beam::system::ElementType;
-use fbi::beam::verify::*;
+use fbi::verify::beam::*;
 
 #[test]
 fn end_moment_tip_error_falls_like_h4() {

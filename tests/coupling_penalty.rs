@@ -4,7 +4,7 @@
 //! rho A u' / eps.
 
 use fbi::coupling::config::BeamForceWeighting;
-use fbi::coupling::verify::*;
+use fbi::verify::coupling::*;
 
 #[test]
 fn obstacle_violation_falls_like_one_over_eps_and_the_force_converges() {

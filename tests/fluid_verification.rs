@@ -2,7 +2,7 @@
 //! `duct`, `slip-flux`), asserting the same rates and tolerances.
 
 use fbi::fluid::linear::LinearSolverKind;
-use fbi::fluid::verify::{duct_run, ethier_steinman_study, slip_bend_fluxes, slip_channel_fluxes};
+use fbi::verify::fluid::{duct_run, ethier_steinman_study, slip_bend_fluxes, slip_channel_fluxes};
 use nalgebra::Rotation3;
 
 /// Ethier–Steinman on 4^3 and 8^3 (nu = 1, Crank–Nicolson, dt = h/5, t = 0.2):

@@ -6,9 +6,9 @@ mod common;
 
 use std::path::Path;
 
-use fbi::run::bench::openfoam::{openfoam_convergence, openfoam_unavailable, FoamSteadyParams};
-use fbi::run::bench::step_cost::{cost_table, step_cost, StepCostParams};
-use fbi::run::bench::{convergence_study, convergence_table, lattice_cost, line_l2, LINE_SAMPLES};
+use fbi::bench::scenes::openfoam::{openfoam_convergence, openfoam_unavailable, FoamSteadyParams};
+use fbi::bench::scenes::step_cost::{cost_table, step_cost, StepCostParams};
+use fbi::bench::scenes::{convergence_study, convergence_table, lattice_cost, line_l2, LINE_SAMPLES};
 
 fn case(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

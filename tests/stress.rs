@@ -7,7 +7,7 @@
 
 mod common;
 
-use fbi::stability::{run_variant, Axis, Base, Edit, Outcome, Status, Variant};
+use fbi::bench::stability::{run_variant, Axis, Base, Edit, Outcome, Status, Variant};
 
 fn run(base: Base, axis: Axis, value: f64, steps: u64) -> Outcome {
     run_v(Variant::new(base, axis, value, steps))
@@ -17,7 +17,7 @@ fn run_v(v: Variant) -> Outcome {
     let steps = v.steps;
     let tmp = tempfile::tempdir().unwrap();
     let o = run_variant(&v, tmp.path(), false).unwrap_or_else(|e| panic!("{}: {e:#}", v.label()));
-    eprintln!("{}", fbi::stability::table_row(&o));
+    eprintln!("{}", fbi::bench::stability::table_row(&o));
     assert!(
         o.silent_non_finite.is_empty(),
         "{}: non-finite values without an error: {:?}",

@@ -36,7 +36,6 @@ pub mod sr;
 pub mod system;
 pub mod tf;
 pub mod timefn;
-pub mod verify;
 
 pub use config::{BeamModel, BeamProperties};
 pub use system::{BeamState, BeamSystem, ElementType, External, NodeRef, StepReport};

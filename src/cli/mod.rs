@@ -9,7 +9,7 @@ mod openfoam;
 
 use clap::{Parser, Subcommand};
 
-use crate::report::Report;
+use crate::report::Task;
 
 /// Exit code for a failed verification/benchmark (checks not met).
 pub const EXIT_CHECKS_FAILED: i32 = 1;
@@ -122,104 +122,6 @@ pub enum FoamCommand {
     },
 }
 
-/// A named verification or benchmark.
-pub struct Task {
-    pub name: &'static str,
-    pub about: &'static str,
-    pub run: fn() -> anyhow::Result<Report>,
-}
-
-/// Every `fbi verify` task, gathered from the modules that own them.
-pub fn verifications() -> Vec<Task> {
-    let mut v = vec![
-        Task {
-            name: "ethier-steinman",
-            about: "fluid: Ethier-Steinman exact 3D unsteady NS, L2 rates on 4^3..16^3",
-            run: crate::fluid::verify::ethier_steinman,
-        },
-        Task {
-            name: "duct",
-            about: "fluid: square-duct Poiseuille flow rate vs series, 4x4..16x16",
-            run: crate::fluid::verify::duct,
-        },
-        Task {
-            name: "slip-flux",
-            about: "fluid: slip walls (flat, rotated, curved) conserve the channel flux",
-            run: crate::fluid::verify::slip_flux,
-        },
-    ];
-    v.extend(crate::beam::verify::tasks());
-    v.push(Task {
-        name: "penalty-obstacle",
-        about: "coupling: obstacle in steady flow, violation ~ 1/eps, force converges; 4C tip-node check at eps 1e13",
-        run: crate::coupling::verify::penalty_obstacle,
-    });
-    v.push(Task {
-        name: "penalty-fiber",
-        about: "coupling: free light fibre in oscillating pseudo-1D flow, velocity error ~ 1/eps",
-        run: crate::coupling::verify::penalty_fiber,
-    });
-    v.push(Task {
-        name: "lattice-segments",
-        about: "coupling: paper-sized rotating lattice (1,200 elements, 114,688 hexes), segments per step over a quarter turn",
-        run: crate::coupling::verify::lattice_segments,
-    });
-    v
-}
-
-/// Every `fbi bench` task.
-pub fn benchmarks() -> Vec<Task> {
-    vec![
-        Task {
-            name: "segmentation",
-            about: "coupling geometry per step: search + segmentation + Gauss points, 1,200 elements in 114,688 hexes",
-            run: crate::coupling::bench::bench_segmentation,
-        },
-        Task {
-            name: "exchange",
-            about: "round trip of one step's sidecar exchange, pipe and file mode",
-            run: crate::sidecar::bench::exchange,
-        },
-        Task {
-            name: "fluid-step",
-            about: "fluid: time/iterations/memory per step, obstacle 24x8x8 and 48x16x16, former vs default solver (96x32x32 alone with FBI_FLUID_BENCH_LARGE=1)",
-            run: crate::fluid::bench::bench_fluid_step,
-        },
-        Task {
-            name: "fluid-linearisation",
-            about: "fluid: velocity error vs a tight reference and time per step of Newton, inexact/lagged Newton and 1-2 linearised solves per step (obstacle 24x8x8, 48x16x16)",
-            run: crate::fluid::bench::bench_fluid_linearisation,
-        },
-        Task {
-            name: "coupling-cost",
-            about: "coupling: search + segmentation + integration per step, paper-size lattice (114,688 hexes, 1,200 elements) over the quarter turn; vs the fluid solve at default size",
-            run: crate::run::bench::coupling_cost,
-        },
-        Task {
-            name: "obstacle-convergence",
-            about: "obstacle: steady u_x along the line through the beam at h = 1/4, 1/8, 1/16, 1/32 (FBI_BENCH_OBSTACLE_32=0: to 1/16), native and OpenFOAM, L2 error vs finest, time, memory; CSV + SVG",
-            run: crate::run::bench::obstacle_convergence,
-        },
-        Task {
-            name: "mesh-channel96",
-            about: "build, write, read the paper's 96x32x32 channel mesh; vs blockMesh",
-            run: crate::foam::blockmesh::bench::channel96,
-        },
-        Task {
-            name: "amg",
-            about: "smoothed-aggregation AMG-PCG on the Q1 Laplacian of the 96x32x32 channel (and 48x16x16, 24x8x8), against Jacobi/ILU(0)",
-            run: crate::linalg::bench::bench_amg,
-        },
-        Task {
-            name: "amg-saddle",
-            about: "block preconditioner (AMG Schur) + FGMRES on a synthetic Q1-Q1 PSPG Stokes system, 24x8x8 to 96x32x32",
-            run: crate::linalg::bench::bench_saddle,
-        },
-        Task { name: "step-cost", about: "obstacle 96x32x32: wall time per step (first, median) and peak memory, native vs OpenFOAM side by side (FBI_BENCH_STEP_NATIVE/OPENFOAM steps, FBI_BENCH_STEP_SMALL=1: 24x8x8)", run: crate::run::bench::bench_step_cost },
-        Task { name: "stability", about: "stress suite: penalty, time step, viscosity, beam stiffness, fibre density sweeps; divergence detected and reported, no silent NaN", run: crate::stability::bench_stability },
-    ]
-}
-
 /// Parses arguments, runs, and returns the process exit code.
 pub fn main() -> i32 {
     let cli = Cli::parse();
@@ -234,8 +136,8 @@ pub fn main() -> i32 {
 
 fn dispatch(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
-        Command::Verify { name, json } => run_task("verify", &verifications(), &name, json),
-        Command::Bench { name, json } => run_task("bench", &benchmarks(), &name, json),
+        Command::Verify { name, json } => run_task("verify", &crate::verify::tasks(), &name, json),
+        Command::Bench { name, json } => run_task("bench", &crate::bench::tasks(), &name, json),
         Command::Run { fluid: Fluid::Openfoam, restart: Some(_), .. } => {
             anyhow::bail!("--restart is for the native path; OpenFOAM restarts from its own time directories (startFrom latestTime)")
         }

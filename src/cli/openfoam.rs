@@ -58,13 +58,13 @@ pub fn compare(
     end_time: Option<f64>,
     np: usize,
 ) -> anyhow::Result<i32> {
-    let opts = crate::sidecar::compare::CompareOptions {
+    let opts = crate::compare::CompareOptions {
         rerun,
         end_time,
         np,
         ..Default::default()
     };
-    let report = crate::sidecar::compare::compare(case, &opts)?;
+    let report = crate::compare::compare(case, &opts)?;
     if json {
         println!("{}", report.to_json_line());
     } else {

@@ -11,7 +11,6 @@
 
 pub mod aitken;
 pub mod algorithm;
-pub mod bench;
 pub mod config;
 pub mod coupler;
 pub mod geometry;
@@ -20,7 +19,6 @@ pub mod project;
 pub mod quasi_newton;
 pub mod search;
 pub mod segment;
-pub mod verify;
 
 pub use algorithm::{advance_beams, CouplingStepReport, OneWayCoupling, StepError};
 pub use coupler::{

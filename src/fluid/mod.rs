@@ -40,14 +40,12 @@
 //! ```
 
 pub mod bc;
-pub mod bench;
 mod element;
 pub mod exact;
 pub mod linear;
 pub mod settings;
 pub mod solver;
 mod sparse;
-pub mod verify;
 
 pub use bc::{FluidBcs, PatchBc, PressureReference, TimeFunction, TimeFunctionError, VelocityBc};
 pub use element::tau;

@@ -15,7 +15,6 @@
 //! `SparseRowMat` offers no parallel SpMV or Galerkin product on it.
 
 pub mod amg;
-pub mod bench;
 pub mod bsr;
 pub mod csr;
 mod dense;

@@ -7,6 +7,7 @@
 pub mod csv;
 pub mod pvd;
 pub mod restart;
+pub mod scene;
 pub mod vtu;
 
 use std::io;
@@ -14,6 +15,7 @@ use std::path::{Path, PathBuf};
 
 pub use csv::Monitor;
 pub use pvd::PvdSeries;
+pub use scene::{write_beams_vtu, write_fluid_vtu};
 pub use restart::{read_restart, read_restart_meta, write_restart, Arrays};
 pub use vtu::{write_hex_vtu, write_polyline_vtu, Field, FieldData};
 

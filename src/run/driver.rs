@@ -29,7 +29,7 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use super::output::{write_beams_vtu, write_fluid_vtu};
+use crate::output::{write_beams_vtu, write_fluid_vtu};
 use super::profile::{peak_memory_bytes, Profile};
 use super::restart::{self, RestartAt};
 use super::scene::{Scene, SceneKind};

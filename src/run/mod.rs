@@ -14,16 +14,13 @@
 //! returns its error. A restarted run continues the uninterrupted one:
 //! same states (bit for bit, see [`restart`]), no duplicate monitor rows.
 
-pub mod bench;
 pub mod driver;
-pub mod output;
 pub mod prescribed;
 pub mod profile;
 pub mod restart;
 pub mod scene;
 
 pub use driver::{install_stop_handler, run_scene, RunOptions, RunSummary};
-pub use output::{write_beams_vtu, write_fluid_vtu};
 pub use profile::{peak_memory_bytes, reset_peak_memory, Profile};
 pub use restart::RestartAt;
 pub use scene::{

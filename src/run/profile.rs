@@ -262,6 +262,20 @@ pub fn peak_memory_bytes() -> Option<u64> {
     status_kb("VmHWM:").map(|k| k * 1024)
 }
 
+/// CPU seconds used by this process so far (all threads).
+pub fn cpu_seconds() -> f64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec into `t`.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
+}
+
 /// The current resident set size (VmRSS, bytes).
 pub fn resident_memory_bytes() -> Option<u64> {
     status_kb("VmRSS:").map(|k| k * 1024)

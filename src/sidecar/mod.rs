@@ -8,8 +8,6 @@
 //! global (undecomposed) cell indices only.
 
 pub mod adapter_peer;
-pub mod bench;
-pub mod compare;
 pub mod exchange;
 mod file;
 pub mod fv;

@@ -429,7 +429,7 @@ impl Sidecar {
         };
         let sys = scene.system();
         let name = format!("beams_{step:06}.vtu");
-        crate::run::write_beams_vtu(&self.out.join(&name), sys, sys.state(), &scene.radii)?;
+        crate::output::write_beams_vtu(&self.out.join(&name), sys, sys.state(), &scene.radii)?;
         self.pvd.add(time, 0, name)?;
         Ok(())
     }

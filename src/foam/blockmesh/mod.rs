@@ -13,7 +13,6 @@
 //! their first occurrence), so the polyMesh written from it matches the one
 //! `blockMesh` writes face for face.
 
-pub mod bench;
 mod build;
 mod edges;
 mod grading;

@@ -7,8 +7,8 @@
 //! edited copy of a case in `foam-cases/` (its summary or error, its
 //! monitor CSV, its written VTU files); nothing is inferred.
 
-pub mod bench;
+pub mod suite;
 pub mod sweep;
 
-pub use bench::{bench_stability, run_suite, suite, table_row, Sweep};
+pub use suite::{bench_stability, run_suite, suite, table_row, Sweep};
 pub use sweep::{run_variant, Axis, Base, Edit, Outcome, Status, Variant};

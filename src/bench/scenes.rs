@@ -35,7 +35,7 @@
 //!   the change over the last time unit (how steady it is), wall time and
 //!   the peaks of pimpleFoam and of the sidecar ([`process`]). The two
 //!   paths regularise the beam differently (see
-//!   [`crate::sidecar::compare`]), so OpenFOAM's error against the native
+//!   [`crate::compare`]), so OpenFOAM's error against the native
 //!   reference has a floor that refinement at fixed eps does not remove.
 //!   Without OpenFOAM or the adapter the report says so (detail
 //!   `openfoam`, a table note) and has the native rows only.
@@ -56,10 +56,10 @@ use anyhow::Context;
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 
-use super::profile::{peak_memory_bytes, reset_peak_memory};
-use super::scene::{build_beams, build_coupling, load_mesh, time_dir};
+use crate::run::profile::{cpu_seconds, peak_memory_bytes, reset_peak_memory};
+use crate::run::scene::{build_beams, build_coupling, load_mesh, time_dir};
 use crate::case::{read_beam_case, read_fluid_bcs, Transport};
-use crate::coupling::verify::{edited_copy, lattice_case, paper_size_copy};
+use crate::verify::coupling::{edited_copy, lattice_case, paper_size_copy};
 use crate::coupling::{advance_beams, Coupler, CouplerParams};
 use crate::fluid::{CouplingTerms, FluidParams, FluidSolver, HookContext, LinearSolverKind};
 use crate::mesh::locate::CellBins;
@@ -138,14 +138,14 @@ pub fn lattice_cost(case: &Path, steps: usize) -> anyhow::Result<LatticeCost> {
     let mut totals = Vec::with_capacity(steps);
     let (mut t_beam, mut cpu_beam, mut cpu_geo) = (0.0, 0.0, 0.0);
     for _ in 0..steps {
-        let (t, c0) = (Instant::now(), process_cpu_seconds());
+        let (t, c0) = (Instant::now(), cpu_seconds());
         advance_beams(&mut model, dt, &mut |_, _, _| {})?;
         t_beam += t.elapsed().as_secs_f64();
-        let c1 = process_cpu_seconds();
+        let c1 = cpu_seconds();
         cpu_beam += c1 - c0;
         let sys = &model.system;
         let g = coupler.update(&mesh, &bins, sys, sys.state())?;
-        cpu_geo += process_cpu_seconds() - c1;
+        cpu_geo += cpu_seconds() - c1;
         c.all_rebuilt &= g.searched == n_beams;
         c.search_ms += 1e3 * g.t_search;
         c.segmentation_ms += 1e3 * g.t_segment;
@@ -171,20 +171,6 @@ pub fn lattice_cost(case: &Path, steps: usize) -> anyhow::Result<LatticeCost> {
     c.beam_update_cpu_ms = 1e3 * cpu_beam / n;
     c.total_cpu_ms_mean = 1e3 * cpu_geo / n;
     Ok(c)
-}
-
-/// CPU seconds used by this process so far (all threads).
-pub fn process_cpu_seconds() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64
 }
 
 /// The 1-minute load average (how shared the machine was).
@@ -222,12 +208,12 @@ pub fn coupling_cost() -> anyhow::Result<Report> {
             .join("foam-cases")
             .join(name);
         let tmp = edited_copy(&src, &format!("coupling-cost-{name}"), &[])?;
-        let opts = super::RunOptions {
+        let opts = crate::run::RunOptions {
             end_time: Some(0.01),
             progress: false,
             ..Default::default()
         };
-        let s = super::run_case(&tmp, &opts);
+        let s = crate::run::run_case(&tmp, &opts);
         let _ = std::fs::remove_dir_all(&tmp);
         let s = s?;
         rows.push(CostRow {

@@ -23,7 +23,7 @@
 //!   Gauss weights add up to the strut length 12 x 5/3 = 20; the segment
 //!   count per step is reported next to the paper's 1,597 to 1,940.
 //!
-//! The coupling-cost benchmark lives in [`crate::run::bench`].
+//! The coupling-cost benchmark lives in [`crate::bench::scenes`].
 
 use std::path::{Path, PathBuf};
 
@@ -31,8 +31,8 @@ use anyhow::Context;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use super::config::{BeamForceWeighting, CouplingConfig};
-use super::coupler::{Coupler, CouplerParams};
+use crate::coupling::config::{BeamForceWeighting, CouplingConfig};
+use crate::coupling::coupler::{Coupler, CouplerParams};
 use crate::beam::cases::{line_nodes, props};
 use crate::beam::system::{BeamSpec, ElementType};
 use crate::beam::BeamSystem;
@@ -183,7 +183,7 @@ pub fn fourc_reference() -> anyhow::Result<FourCResult> {
     let config = bc.coupling.clone().context("coupling")?;
     let bins = CellBins::new(&mesh)?;
     let mut coupler = Coupler::new(&beams.system, &[], config.penalty, CouplerParams::default())?;
-    let mut alg = super::algorithm::OneWayCoupling::new(config);
+    let mut alg = crate::coupling::algorithm::OneWayCoupling::new(config);
     let mut residuals = Vec::new();
     let mut violation = 0.0;
     for _ in 0..2 {

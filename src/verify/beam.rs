@@ -8,13 +8,13 @@ use std::f64::consts::PI;
 
 use serde::Serialize;
 
-use super::cases::*;
-use super::linear_frame::{generalized_frequencies, LinearFrame, Member};
-use super::rotation as rot;
-use super::system::*;
-use super::timefn::TimeFunction;
-use super::BeamError;
-use crate::cli::Task;
+use crate::beam::cases::*;
+use crate::beam::linear_frame::{generalized_frequencies, LinearFrame, Member};
+use crate::beam::rotation as rot;
+use crate::beam::system::*;
+use crate::beam::timefn::TimeFunction;
+use crate::beam::BeamError;
+use crate::report::Task;
 use crate::report::{Check, Report};
 
 /// The beam verifications for `fbi verify`.
@@ -740,7 +740,7 @@ pub fn rightangle_modes_study(
         let q = sys
             .node_triad(n)
             .ok_or_else(|| BeamError::config("right-angle", "SR node without a triad"))?;
-        Ok::<_, BeamError>(super::rotation::qrot(q, [0.0, 1.0, 0.0]))
+        Ok::<_, BeamError>(crate::beam::rotation::qrot(q, [0.0, 1.0, 0.0]))
     };
     let frame = LinearFrame {
         nodes: vec![[0.0; 3], [10.0, 0.0, 0.0], [10.0, 10.0, 0.0]],
@@ -789,7 +789,7 @@ pub fn rightangle_modes_study(
 /// 1. Small-amplitude check of mass and stiffness: the lowest 6 natural
 ///    frequencies of the linearised SR assembly (10 elements per leg) must
 ///    agree within 1e-4 with an independent linear frame FE
-///    ([`super::linear_frame`], 80 elements per leg; measured ~3e-5, the
+///    ([`crate::beam::linear_frame`], 80 elements per leg; measured ~3e-5, the
 ///    rest is shear flexibility, which the frame lacks). Out-of-plane modes
 ///    0.3284, 0.5549, 1.1184 rad/s; in-plane 0.3369, 0.9043.
 /// 2. The pulse response with SVQ's discretisation (5 elements per leg,
@@ -1107,9 +1107,9 @@ pub fn contact_crossing_study(
         }],
         ..Default::default()
     });
-    sys.contact = Some(super::contact::BeamContact::new(
+    sys.contact = Some(crate::beam::contact::BeamContact::new(
         &sys,
-        super::contact::ContactParams::point_to_point(penalty),
+        crate::beam::contact::ContactParams::point_to_point(penalty),
         vec![Some(0), Some(1)],
         vec![s.radius; 2],
     ));
@@ -1121,7 +1121,7 @@ pub fn contact_crossing_study(
         .map_or((0.0, 0.0, f64::NAN), |q| (q.force, -q.gap, q.r1[0]));
     let theta =
         |x: f64| (s.p * (2.0 * s.l_a * x - x * x) - force * (2.0 * s.c * x - x * x)) / (2.0 * s.ei);
-    let (gx, gw) = super::quadrature::gauss(6);
+    let (gx, gw) = crate::beam::quadrature::gauss(6);
     // theta^2 is a quartic: 6 Gauss points integrate it exactly.
     let shortening: f64 = gx
         .iter()
@@ -1168,7 +1168,7 @@ pub struct ImpactRun {
 /// Linear momentum int rho A v ds (position weights of the Hermite basis
 /// sum to one, so this is also the sum of the position-DoF forces' impulse).
 pub fn linear_momentum(sys: &BeamSystem, st: &BeamState, beams: &[usize]) -> [f64; 3] {
-    let (xs, ws) = super::quadrature::gauss(4);
+    let (xs, ws) = crate::beam::quadrature::gauss(4);
     let mut p = [0.0; 3];
     for &b in beams {
         let rho_a = sys.beams[b].props.rho_a;
@@ -1214,9 +1214,9 @@ pub fn contact_impact_study(
         ],
         &[],
     )?;
-    sys.contact = Some(super::contact::BeamContact::new(
+    sys.contact = Some(crate::beam::contact::BeamContact::new(
         &sys,
-        super::contact::ContactParams::point_to_point(penalty),
+        crate::beam::contact::ContactParams::point_to_point(penalty),
         vec![Some(0), Some(1)],
         vec![radius; 2],
     ));
@@ -1347,9 +1347,9 @@ pub fn contact_winkler_study(n: usize) -> Result<WinklerRun, BeamError> {
         }],
         ..Default::default()
     });
-    sys.contact = Some(super::contact::BeamContact::new(
+    sys.contact = Some(crate::beam::contact::BeamContact::new(
         &sys,
-        super::contact::ContactParams::gauss_point_to_segment(eps, 5),
+        crate::beam::contact::ContactParams::gauss_point_to_segment(eps, 5),
         vec![Some(0), Some(1)],
         vec![radius; 2],
     ));
@@ -1381,7 +1381,7 @@ pub fn contact_winkler_study(n: usize) -> Result<WinklerRun, BeamError> {
     })
 }
 
-/// `beam-contact`: point-to-point penalty contact ([`super::contact`]).
+/// `beam-contact`: point-to-point penalty contact ([`crate::beam::contact`]).
 ///
 /// 1. Two crossing cantilevers pressed together (Kirchhoff elements, EI =
 ///    1): A along x pushed by a tip force P = 1e-3 into B, a cantilever

@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use super::process::{run_child, tail, ChildRun, ProcessPeak};
 use super::{line_l2, line_x, resized_copy, set_entries, LINE_SAMPLES};
-use crate::sidecar::compare::{openfoam_times, sample_cell_field};
+use crate::compare::{openfoam_times, sample_cell_field};
 use crate::sidecar::launch::FoamEnv;
 use crate::sidecar::serve::load_hex;
 

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::beam::{BeamState, BeamSystem};
 use crate::fluid::FluidSolver;
-use crate::output::{write_hex_vtu, write_polyline_vtu, Field, OutputError};
+use super::{write_hex_vtu, write_polyline_vtu, Field, OutputError};
 
 /// Points per beam element in the resampled centreline (the cubic is
 /// smooth to the eye at 8).

@@ -15,7 +15,7 @@
 //!   curved slip walls conserve the flux to solver tolerance (consistent
 //!   nodal normals).
 //!
-//! The step benchmarks live in [`super::bench`].
+//! The step benchmarks live in [`crate::bench::fluid`].
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -23,11 +23,12 @@ use std::time::Instant;
 use nalgebra::{Point3, Rotation3, Vector3};
 use serde::Serialize;
 
-use super::bc::{FluidBcs, PressureReference, TimeFunction, VelocityBc};
-use super::exact::{duct_flow_rate, EthierSteinman};
-use super::linear::LinearSolverKind;
-use super::solver::{FluidParams, FluidSolver, NoCoupling};
-use super::FluidError;
+use crate::fluid::bc::{FluidBcs, PressureReference, TimeFunction, VelocityBc};
+use crate::fluid::exact::{duct_flow_rate, EthierSteinman};
+use crate::fluid::linear::LinearSolverKind;
+use crate::fluid::solver::{FluidParams, FluidSolver, NoCoupling};
+use crate::fluid::FluidError;
+use crate::mesh::trilinear::Trilinear;
 use crate::mesh::{hex8_shape, HexMesh};
 use crate::report::{Check, Report};
 
@@ -53,11 +54,11 @@ pub fn l2_errors(
     let mut samples = Vec::new();
     for cell in &mesh.cells {
         let xe = cell.map(|n| mesh.points[n].coords);
+        let jacobian = Trilinear::new(&cell.map(|n| mesh.points[n]));
         for &(c, wc) in &G3 {
             for &(b, wb) in &G3 {
                 for &(a, wa) in &G3 {
-                    let (_, _, det) =
-                        super::element::shape_at(&xe.map(|v| [v.x, v.y, v.z]), [a, b, c]);
+                    let det = jacobian.jacobian([a, b, c]).determinant();
                     let n = hex8_shape([a, b, c]);
                     let mut x = Vector3::zeros();
                     let mut uh = Vector3::zeros();
@@ -124,7 +125,7 @@ pub fn ethier_steinman_run(
         linear,
         ..Default::default()
     };
-    let field: super::bc::SpaceTimeField =
+    let field: crate::fluid::bc::SpaceTimeField =
         Arc::new(move |x: &Point3<f64>, t: f64| es.velocity(x, t));
     let mut bcs = FluidBcs {
         pressure_reference: PressureReference::Auto,
@@ -334,7 +335,7 @@ pub fn slip_channel_fluxes(
     }
     let inv = rotation.inverse();
     let rot = rotation;
-    let profile: super::bc::SpaceTimeField = Arc::new(move |x: &Point3<f64>, _t: f64| {
+    let profile: crate::fluid::bc::SpaceTimeField = Arc::new(move |x: &Point3<f64>, _t: f64| {
         let l = inv * x;
         let ux = 0.5 + 16.0 * l.y * (1.0 - l.y) * l.z * (1.0 - l.z) + 0.3 * l.y;
         rot * Vector3::new(ux, 0.0, 0.0)
@@ -371,7 +372,7 @@ pub fn slip_bend_fluxes(n: [usize; 3]) -> Result<(f64, f64, f64, f64), FluidErro
         let (phi, r) = (p.x * std::f64::consts::FRAC_PI_2, 1.0 + p.y);
         *p = Point3::new(r * phi.sin(), r * phi.cos(), p.z);
     }
-    let profile: super::bc::SpaceTimeField = Arc::new(|x: &Point3<f64>, _t: f64| {
+    let profile: crate::fluid::bc::SpaceTimeField = Arc::new(|x: &Point3<f64>, _t: f64| {
         let r = (x.x * x.x + x.y * x.y).sqrt();
         Vector3::new(4.0 * (r - 1.0) * (2.0 - r), 0.0, 0.0)
     });
@@ -432,12 +433,4 @@ pub fn slip_flux() -> anyhow::Result<Report> {
         serde_json::json!({"inflow": qi, "outflow": qo, "inner_wall": q_inner, "outer_wall": q_outer}),
     );
     Ok(r)
-}
-
-/// Peak resident memory of this process (VmHWM, bytes), if /proc has it.
-pub fn peak_memory_bytes() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
 }

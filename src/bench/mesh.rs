@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 
-use super::BlockMeshSpec;
+use crate::foam::blockmesh::BlockMeshSpec;
 use crate::foam::polymesh::PolyMesh;
 use crate::report::{Check, Report};
 

@@ -13,9 +13,9 @@ use std::time::{Duration, Instant};
 
 use crate::report::{Check, Report};
 
-use super::adapter_peer::AdapterPeer;
-use super::exchange::{Exchange, ExchangeParams, Sources};
-use super::link::Mode;
+use crate::sidecar::adapter_peer::AdapterPeer;
+use crate::sidecar::exchange::{Exchange, ExchangeParams, Sources};
+use crate::sidecar::link::Mode;
 
 /// Round trips of one configuration, in seconds, sorted.
 fn round_trips(mode: Mode, n: usize, steps: usize) -> anyhow::Result<Vec<f64>> {

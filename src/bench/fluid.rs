@@ -30,9 +30,9 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::linear::{LinearSolverKind, DEFAULT_GMRES};
-use super::solver::{JacobianUpdate, NewtonParams, StepProfile};
-use super::verify::peak_memory_bytes;
+use crate::fluid::linear::{LinearSolverKind, DEFAULT_GMRES};
+use crate::fluid::solver::{JacobianUpdate, NewtonParams, StepProfile};
+use crate::run::peak_memory_bytes;
 use crate::report::{Check, Report};
 use crate::run::scene::{build_scene, Scene};
 
@@ -59,7 +59,7 @@ pub fn baseline() -> Strategy {
     }
 }
 
-/// The defaults of [`super::FluidParams`].
+/// The defaults of [`crate::fluid::FluidParams`].
 pub fn default_strategy() -> Strategy {
     Strategy {
         name: "default (fgmres-block, lagged Jacobian, inexact Newton)",
@@ -119,7 +119,7 @@ pub fn obstacle_scene(n: usize, s: &Strategy) -> anyhow::Result<(Scene, PathBuf)
 }
 
 /// One coupled step (beamToFluid) of the scene; returns the fluid's stats.
-pub fn step(scene: &mut Scene, dt: f64) -> anyhow::Result<super::StepStats> {
+pub fn step(scene: &mut Scene, dt: f64) -> anyhow::Result<crate::fluid::StepStats> {
     let (Some(f), Some(b), Some(c)) = (
         scene.fluid.as_mut(),
         scene.beams.as_mut(),
@@ -192,10 +192,10 @@ pub fn step_run_dt(n: usize, s: &Strategy, steps: usize, dt_scale: f64) -> anyho
     let mut newton = 0;
     let mut cpu_sum = 0.0;
     for k in 0..steps {
-        let (t, c) = (Instant::now(), crate::linalg::bench::cpu_seconds());
+        let (t, c) = (Instant::now(), crate::run::profile::cpu_seconds());
         let st = step(&mut scene, dt)?;
         let secs = t.elapsed().as_secs_f64();
-        let cpu = crate::linalg::bench::cpu_seconds() - c;
+        let cpu = crate::run::profile::cpu_seconds() - c;
         cpu_sum += cpu;
         eprintln!(
             "  {n}: step {k}: {secs:.2} s (cpu {cpu:.2} s), {} Newton, linear {:?}, residuals{}; {}",

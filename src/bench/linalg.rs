@@ -20,12 +20,13 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::amg::{Amg, AmgParams, AmgStats};
-use super::csr::CsrMatrix;
-use super::ilu::Ilu0;
-use super::krylov::{pcg, KrylovParams, Preconditioner};
-use super::testing::{channel, eliminate, patch_nodes, q1_matrix, Q1Problem};
+use crate::linalg::amg::{Amg, AmgParams, AmgStats};
+use crate::linalg::csr::CsrMatrix;
+use crate::linalg::ilu::Ilu0;
+use crate::linalg::krylov::{pcg, KrylovParams, Preconditioner};
+use crate::linalg::testing::{channel, eliminate, patch_nodes, q1_matrix, Q1Problem};
 use crate::report::{Cell, Check, Report, RowLengthError, Table};
+use crate::run::profile::{cpu_seconds, peak_memory_bytes};
 
 /// One mesh of the benchmark.
 #[derive(Clone, Debug, Serialize)]
@@ -89,7 +90,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn laplace_run(
     cells_per_unit: usize,
     params: &AmgParams,
-) -> Result<(LaplaceRun, CsrMatrix, Vec<f64>), super::LinalgError> {
+) -> Result<(LaplaceRun, CsrMatrix, Vec<f64>), crate::linalg::LinalgError> {
     let t = Instant::now();
     let (a, b, cells) = channel_laplacian(cells_per_unit);
     let assembly_seconds = t.elapsed().as_secs_f64();
@@ -168,7 +169,7 @@ fn baseline(
     let solve_seconds = t.elapsed().as_secs_f64();
     let (iterations, relative_residual, converged) = match r {
         Ok(s) => (s.iterations, s.relative_residual, true),
-        Err(super::LinalgError::NotConverged {
+        Err(crate::linalg::LinalgError::NotConverged {
             iterations,
             reached,
             ..
@@ -186,7 +187,7 @@ fn baseline(
 }
 
 /// Jacobi- and ILU(0)-PCG on the same matrix.
-pub fn baselines(a: &CsrMatrix, b: &[f64]) -> Result<Vec<BaselineRun>, super::LinalgError> {
+pub fn baselines(a: &CsrMatrix, b: &[f64]) -> Result<Vec<BaselineRun>, crate::linalg::LinalgError> {
     let t = Instant::now();
     let inv_d: Vec<f64> = a.diagonal().iter().map(|d| 1.0 / d).collect();
     let jac = move |r: &[f64], z: &mut [f64]| {
@@ -203,28 +204,6 @@ pub fn baselines(a: &CsrMatrix, b: &[f64]) -> Result<Vec<BaselineRun>, super::Li
         baseline("jacobi", a, b, &jac, jac_setup, 2000),
         baseline("ilu0", a, b, &ilu, ilu_setup, 2000),
     ])
-}
-
-/// CPU seconds used by this process so far (all threads).
-pub fn cpu_seconds() -> f64 {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec into `t`.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
-}
-
-/// Peak resident set size of this process in bytes (VmHWM), if readable.
-pub fn peak_memory_bytes() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
 }
 
 /// `fbi bench amg` (see the module documentation).
@@ -443,10 +422,10 @@ pub struct SaddleRun {
 /// no-slip/inflow Dirichlet on xmin and the walls as identity rows).
 pub fn saddle_run(
     cells_per_unit: usize,
-    velocity: super::VelocitySolver,
+    velocity: crate::linalg::VelocitySolver,
 ) -> anyhow::Result<SaddleRun> {
-    use super::testing::{stokes_matrix, StokesProblem};
-    use super::{fgmres, SaddleParams, SaddlePointPreconditioner};
+    use crate::linalg::testing::{stokes_matrix, StokesProblem};
+    use crate::linalg::{fgmres, SaddleParams, SaddlePointPreconditioner};
     let mesh = channel(cells_per_unit);
     let fixed = patch_nodes(&mesh, &["xmin", "ymin", "ymax", "zmin", "zmax"]);
     let a = stokes_matrix(&mesh, &StokesProblem::default(), &fixed);
@@ -505,7 +484,7 @@ pub fn saddle_run(
 /// iterations and time per mesh, peak memory. Checks: iterations at
 /// 96x32x32 within 5 of those at 24x8x8 (h-independence), residual reached.
 pub fn bench_saddle() -> anyhow::Result<Report> {
-    use super::VelocitySolver;
+    use crate::linalg::VelocitySolver;
     let mut report = Report::new("amg-saddle");
     let mut runs = Vec::new();
     for velocity in [

@@ -57,9 +57,9 @@ use crate::mesh::{hex8_shape, HexMesh};
 use crate::output::PvdSeries;
 use crate::report::{Check, Report};
 
-use super::launch::{run_openfoam, OpenFoamOptions};
-use super::serve::load_hex;
-use super::Mode;
+use crate::sidecar::launch::{run_openfoam, OpenFoamOptions};
+use crate::sidecar::serve::load_hex;
+use crate::sidecar::Mode;
 
 /// A straight sample line from `a` to `b`.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -17,10 +17,10 @@ use std::time::Instant;
 
 use nalgebra::{Rotation3, Unit, Vector3};
 
-use super::geometry::Line;
-use super::project::{integration_points, ProjectParams};
-use super::search::{search, SearchParams};
-use super::segment::{segment, SegmentParams};
+use crate::coupling::geometry::Line;
+use crate::coupling::project::{integration_points, ProjectParams};
+use crate::coupling::search::{search, SearchParams};
+use crate::coupling::segment::{segment, SegmentParams};
 use crate::mesh::locate::CellBins;
 use crate::mesh::HexMesh;
 use crate::report::{Check, Report};

@@ -1,0 +1,69 @@
+//! The benchmark harness: every `fbi bench NAME` case, each measuring run
+//! time and peak memory together with the error they buy.
+//!
+//! The harness sits above the solvers: it imports `beam`, `fluid`,
+//! `coupling`, `run`, `sidecar` freely; none of them imports it
+//! (`tests/layering.rs`).
+
+pub mod exchange;
+pub mod fluid;
+pub mod linalg;
+pub mod mesh;
+pub mod scenes;
+pub mod segmentation;
+pub mod stability;
+
+use crate::report::Task;
+
+/// Every `fbi bench` task, in the order `fbi bench list` prints them.
+pub fn tasks() -> Vec<Task> {
+    vec![
+        Task {
+            name: "segmentation",
+            about: "coupling geometry per step: search + segmentation + Gauss points, 1,200 elements in 114,688 hexes",
+            run: segmentation::bench_segmentation,
+        },
+        Task {
+            name: "exchange",
+            about: "round trip of one step's sidecar exchange, pipe and file mode",
+            run: exchange::exchange,
+        },
+        Task {
+            name: "fluid-step",
+            about: "fluid: time/iterations/memory per step, obstacle 24x8x8 and 48x16x16, former vs default solver (96x32x32 alone with FBI_FLUID_BENCH_LARGE=1)",
+            run: fluid::bench_fluid_step,
+        },
+        Task {
+            name: "fluid-linearisation",
+            about: "fluid: velocity error vs a tight reference and time per step of Newton, inexact/lagged Newton and 1-2 linearised solves per step (obstacle 24x8x8, 48x16x16)",
+            run: fluid::bench_fluid_linearisation,
+        },
+        Task {
+            name: "coupling-cost",
+            about: "coupling: search + segmentation + integration per step, paper-size lattice (114,688 hexes, 1,200 elements) over the quarter turn; vs the fluid solve at default size",
+            run: scenes::coupling_cost,
+        },
+        Task {
+            name: "obstacle-convergence",
+            about: "obstacle: steady u_x along the line through the beam at h = 1/4, 1/8, 1/16, 1/32 (FBI_BENCH_OBSTACLE_32=0: to 1/16), native and OpenFOAM, L2 error vs finest, time, memory; CSV + SVG",
+            run: scenes::obstacle_convergence,
+        },
+        Task {
+            name: "mesh-channel96",
+            about: "build, write, read the paper's 96x32x32 channel mesh; vs blockMesh",
+            run: mesh::channel96,
+        },
+        Task {
+            name: "amg",
+            about: "smoothed-aggregation AMG-PCG on the Q1 Laplacian of the 96x32x32 channel (and 48x16x16, 24x8x8), against Jacobi/ILU(0)",
+            run: linalg::bench_amg,
+        },
+        Task {
+            name: "amg-saddle",
+            about: "block preconditioner (AMG Schur) + FGMRES on a synthetic Q1-Q1 PSPG Stokes system, 24x8x8 to 96x32x32",
+            run: linalg::bench_saddle,
+        },
+        Task { name: "step-cost", about: "obstacle 96x32x32: wall time per step (first, median) and peak memory, native vs OpenFOAM side by side (FBI_BENCH_STEP_NATIVE/OPENFOAM steps, FBI_BENCH_STEP_SMALL=1: 24x8x8)", run: scenes::bench_step_cost },
+        Task { name: "stability", about: "stress suite: penalty, time step, viscosity, beam stiffness, fibre density sweeps; divergence detected and reported, no silent NaN", run: stability::bench_stability },
+    ]
+}
