@@ -535,7 +535,7 @@ fn grazing_a_warped_face_of_a_distorted_mesh() {
 
 #[test]
 fn a_beam_along_cell_edges_is_shared_by_four_cells() {
-    // DESIGN.md: a vertical beam at x = 1.5, z = 0.5 in the 96 x 32 x 32
+    // docs/references.md (finite-volume facts): a vertical beam at x = 1.5, z = 0.5 in the 96 x 32 x 32
     // channel runs along cell edges shared by 4 cells; for the finite-volume
     // path each of them gets a quarter of every piece.
     let m = HexMesh::structured_box([96, 32, 32], [0.0; 3], [3.0, 1.0, 1.0]);

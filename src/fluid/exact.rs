@@ -1,5 +1,5 @@
 //! Exact solutions used by the fluid verifications
-//! (/work/shared/references/fluid.md).
+//! (`docs/references.md`, section Fluid).
 
 use std::f64::consts::PI;
 

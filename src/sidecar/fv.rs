@@ -2,7 +2,8 @@
 //! cells and the penalty force of the cells on the beams.
 //!
 //! With cell indicators as fluid shape functions, K_FF is diagonal (see
-//! DESIGN.md). Per cell c, on the segments of the beam inside it:
+//! `docs/references.md`, finite-volume coupling facts). Per cell c, on the
+//! segments of the beam inside it:
 //!
 //! - L_c = int ds, the beam length in c,
 //! - b_c = int v_b ds,
