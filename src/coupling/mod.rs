@@ -5,8 +5,8 @@
 //! [`integration_points`]; physics on top: [`penalty`] (K_FF, K_FB, K_BB),
 //! [`Coupler`] (the matrices of the current beam configuration, rebuilt
 //! only for beams that moved), [`algorithm`] (one coupled time step,
-//! beamToFluid, fluidToBeam or twoWay), [`aitken`], [`quasi_newton`]; [`verify`] holds the penalty
-//! studies. Invariant: per beam element the segments tile the part of
+//! beamToFluid, fluidToBeam or twoWay), [`aitken`], [`quasi_newton`]. The
+//! penalty studies are in [`crate::verify::coupling`]. Invariant: per beam element the segments tile the part of
 //! [-1, 1] inside the mesh exactly once.
 
 pub mod aitken;

@@ -1,7 +1,7 @@
 //! The OpenFOAM fluid path: exchange protocol with the `fbiMomentumSource`
-//! fvOption, FV cell coupling ([`fv`]), the beam sidecar ([`serve`]),
-//! launching pimpleFoam ([`launch`]) and comparing with the native path
-//! ([`compare`]).
+//! fvOption, FV cell coupling ([`fv`]), the beam sidecar ([`serve`]) and
+//! launching pimpleFoam ([`launch`]). Comparing with the native path is
+//! [`crate::compare`], above both paths.
 //!
 //! Invariant of the exchange: each OpenFOAM rank has its own link, every
 //! wait is bounded by a timeout and a peer-liveness check, and callers see
