@@ -221,6 +221,9 @@ pub enum RampKind {
 #[derive(Clone, Debug)]
 pub enum TimeFunction {
     Constant(f64),
+    /// t / end, not clamped: the load factor of a static analysis (which
+    /// may continue past `end`).
+    Proportional { end: f64 },
     /// Piecewise linear through `(t, value)`, clamped outside.
     Table(Vec<(f64, f64)>),
     Expression(Expression),
@@ -234,6 +237,16 @@ pub enum TimeFunction {
 }
 
 impl TimeFunction {
+    /// The constant `c`.
+    pub fn constant(c: f64) -> Self {
+        TimeFunction::Constant(c)
+    }
+
+    /// t / t_end, not clamped (see [`TimeFunction::Proportional`]).
+    pub fn ramp(t_end: f64) -> Self {
+        TimeFunction::Proportional { end: t_end }
+    }
+
     /// A checked piecewise-linear table (strictly increasing, finite).
     pub fn table(points: Vec<(f64, f64)>) -> Result<Self, TimeFunctionError> {
         if points.is_empty() {
@@ -259,6 +272,7 @@ impl TimeFunction {
     pub fn eval(&self, t: f64) -> Result<f64, TimeFunctionError> {
         Ok(match self {
             TimeFunction::Constant(v) => *v,
+            TimeFunction::Proportional { end } => t / end,
             TimeFunction::Table(p) => interpolate(p, t),
             TimeFunction::Expression(e) => e.eval(t)?,
             TimeFunction::Ramp { kind, start, duration } => {
@@ -296,14 +310,15 @@ impl TimeFunction {
         Ok((self.eval(t + h)? - self.eval(t - h)?) / (2.0 * h))
     }
 
-    /// The integral from `a` to `b` (composite 6-point Gauss–Legendre on
-    /// panels no longer than a 64th of the interval; exact for polynomials of
-    /// degree 11 on each panel).
+    /// The integral from `a` to `b` (composite 4-point Gauss–Legendre on 64
+    /// equal panels; exact for piecewise cubics whose kinks fall on panel
+    /// boundaries, accurate otherwise). The beams' rigid rotations take
+    /// their angle from it, and their results were computed with this rule.
     pub fn integral(&self, a: f64, b: f64) -> Result<f64, TimeFunctionError> {
         if a == b {
             return Ok(0.0);
         }
-        let (x, w) = crate::quadrature::gauss_legendre(6);
+        let (x, w) = crate::quadrature::gauss_legendre(4);
         let n = 64;
         let h = (b - a) / n as f64;
         let mut s = 0.0;
@@ -357,7 +372,7 @@ pub fn read_function1(file: &Path, dict: &Dict, key: &str, ncomp: usize) -> Resu
 }
 
 fn err(file: &Path, span: Span, key: &str, msg: impl Into<String>) -> FoamError {
-    crate::case::entries::at(file, span, key, msg)
+    FoamError::at(file, span, key, msg)
 }
 
 /// Flattens a number or a list of numbers.
@@ -588,5 +603,30 @@ mod tests {
         assert!(e.contains("expected a value with 3 component(s)"), "{e}");
         let e = read("uniformValue { type linearRamp; duration -1; }", 1).unwrap_err().to_string();
         assert!(e.contains("uniformValue/duration: must be positive"), "{e}");
+    }
+
+    #[test]
+    fn table_interpolates_and_clamps() {
+        let f = TimeFunction::table(vec![(0.0, 0.0), (1.0, 50.0), (2.0, 0.0)]).unwrap();
+        assert_eq!(f.eval(-1.0).unwrap(), 0.0);
+        assert_eq!(f.eval(0.5).unwrap(), 25.0);
+        assert_eq!(f.eval(1.5).unwrap(), 25.0);
+        assert_eq!(f.eval(3.0).unwrap(), 0.0);
+        assert!((f.integral(0.0, 2.0).unwrap() - 50.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn integral_and_derivative_of_smooth_function() {
+        let f = TimeFunction::expression("cos(t)").unwrap();
+        assert!((f.integral(0.0, 2.0).unwrap() - 2f64.sin()).abs() < 1e-12);
+        assert!((f.derivative(0.3).unwrap() + 0.3f64.sin()).abs() < 1e-8);
+    }
+
+    #[test]
+    fn the_static_load_ramp_is_not_clamped() {
+        let f = TimeFunction::ramp(2.0);
+        assert_eq!(f.eval(1.0).unwrap(), 0.5);
+        assert_eq!(f.eval(3.0).unwrap(), 1.5);
+        assert_eq!(f.eval(-2.0).unwrap(), -1.0);
     }
 }

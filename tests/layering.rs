@@ -28,6 +28,12 @@ fn rules() -> Vec<(&'static str, Vec<&'static str>)> {
     for m in ["linalg", "mesh", "foam"] {
         add(&mut r, m, &["beam", "fluid", "coupling", "sidecar", "case"]);
     }
+    // Time functions and quadrature rules serve every solver and know none.
+    for m in ["function", "quadrature"] {
+        let mut forbidden = vec!["beam", "fluid", "coupling", "sidecar", "case"];
+        forbidden.extend_from_slice(ABOVE_SOLVERS);
+        r.push((m, forbidden));
+    }
     // The run driver sits below the harness and the CLI.
     r.push(("run", vec!["cli", "verify", "bench", "compare"]));
     r.push(("case", ABOVE_SOLVERS.to_vec()));
@@ -139,7 +145,7 @@ fn the_scan_sees_plain_and_grouped_imports_and_skips_comments() {
     // A planted violation is found, with its file and line.
     let dir = tempfile::tempdir().unwrap();
     let src = dir.path();
-    for m in SOLVERS.iter().chain(["run", "case", "output", "report", "verify", "bench", "compare"].iter()) {
+    for m in SOLVERS.iter().chain(["function", "quadrature", "run", "case", "output", "report", "verify", "bench", "compare"].iter()) {
         std::fs::write(src.join(format!("{m}.rs")), "//! empty\n").unwrap();
     }
     std::fs::write(src.join("beam.rs"), "//! beams\nuse crate::fluid::TimeFunction;\n").unwrap();

@@ -3,7 +3,7 @@
 
 use super::rotation::{self as rot, Quat};
 use super::system::*;
-use super::timefn::TimeFunction;
+use crate::function::TimeFunction;
 use super::BeamError;
 
 /// Nodes of a straight beam from `a` to `b` with `n` elements.

@@ -9,7 +9,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::hermite::HermiteElement;
-use super::quadrature;
+use crate::quadrature;
 
 pub type Vec12 = SVector<f64, 12>;
 pub type Mat12 = SMatrix<f64, 12, 12>;
@@ -51,7 +51,7 @@ pub fn hermite_points(reference: &HermiteElement, rule: (Vec<f64>, Vec<f64>)) ->
 /// for the degree-6 integrand on straight elements).
 pub fn mass_matrix(reference: &HermiteElement, rho_a: f64) -> Mat12 {
     let mut m = Mat12::zeros();
-    for p in hermite_points(reference, quadrature::gauss(4)) {
+    for p in hermite_points(reference, quadrature::gauss_legendre(4)) {
         for a in 0..4 {
             for b in 0..4 {
                 let v = rho_a * p.jw * p.h0[a] * p.h0[b];
@@ -67,7 +67,7 @@ pub fn mass_matrix(reference: &HermiteElement, rho_a: f64) -> Mat12 {
 /// Consistent nodal load of a constant load per unit reference length `q`.
 pub fn line_load(reference: &HermiteElement, q: [f64; 3]) -> Vec12 {
     let mut f = Vec12::zeros();
-    for p in hermite_points(reference, quadrature::gauss(4)) {
+    for p in hermite_points(reference, quadrature::gauss_legendre(4)) {
         for a in 0..4 {
             for i in 0..3 {
                 f[3 * a + i] += p.jw * p.h0[a] * q[i];
@@ -83,7 +83,7 @@ pub fn line_load(reference: &HermiteElement, q: [f64; 3]) -> Vec12 {
 pub fn reference_length(d1: [f64; 3], t1: [f64; 3], d2: [f64; 3], t2: [f64; 3]) -> f64 {
     let v = |a: [f64; 3]| nalgebra::Vector3::new(a[0], a[1], a[2]);
     let mut l = (v(d2) - v(d1)).norm();
-    let (x, w) = quadrature::gauss(6);
+    let (x, w) = quadrature::gauss_legendre(6);
     for _ in 0..100 {
         let e = HermiteElement {
             d1: v(d1),

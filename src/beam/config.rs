@@ -21,7 +21,7 @@ use crate::foam::de::{deserialize_tagged, Tagged};
 use super::cases;
 use super::rotation as rot;
 use super::system::*;
-use super::timefn::TimeFunction;
+use crate::function::TimeFunction;
 use super::BeamError;
 
 /// The whole beam input.
@@ -198,7 +198,7 @@ pub enum NodeSel {
 
 /// A time function: a constant, a table of (t, value) pairs (strictly
 /// increasing t, clamped outside), or an expression of `t` in the fluid's
-/// syntax (e.g. `"0.5*(1-cos(2*pi*t))"`); built on [`crate::fluid::TimeFunction`].
+/// syntax (e.g. `"0.5*(1-cos(2*pi*t))"`); read into a [`TimeFunction`].
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(untagged)]
 pub enum TimeFnConfig {
@@ -209,17 +209,12 @@ pub enum TimeFnConfig {
 
 impl TimeFnConfig {
     fn build(&self, entry: &str) -> Result<TimeFunction, BeamError> {
-        use crate::fluid::TimeFunction as Tf;
-        let f = match self {
-            TimeFnConfig::Constant(c) => Ok(Tf::Constant(*c)),
-            TimeFnConfig::Table(t) => Tf::table(t.iter().map(|p| (p[0], p[1])).collect()),
-            TimeFnConfig::Expression(e) => Tf::expression(e),
+        match self {
+            TimeFnConfig::Constant(c) => Ok(TimeFunction::Constant(*c)),
+            TimeFnConfig::Table(t) => TimeFunction::table(t.iter().map(|p| (p[0], p[1])).collect()),
+            TimeFnConfig::Expression(e) => TimeFunction::expression(e),
         }
-        .map_err(|e| BeamError::config(entry, e.to_string()))?;
-        // An evaluation error at run time becomes NaN, which Newton reports as divergence.
-        Ok(TimeFunction::from_fn(move |t| {
-            f.eval(t).unwrap_or(f64::NAN)
-        }))
+        .map_err(|e| BeamError::config(entry, e.to_string()))
     }
 }
 

@@ -30,16 +30,14 @@ pub mod config;
 pub mod contact;
 pub mod hermite;
 pub mod linear_frame;
-pub mod quadrature;
 pub mod rotation;
 pub mod sr;
 pub mod system;
 pub mod tf;
-pub mod timefn;
 
 pub use config::{BeamModel, BeamProperties};
 pub use system::{BeamState, BeamSystem, ElementType, External, NodeRef, StepReport};
-pub use timefn::TimeFunction;
+pub use crate::function::TimeFunction;
 
 /// Errors of the beam module.
 #[derive(Debug, thiserror::Error)]
@@ -59,6 +57,13 @@ pub enum BeamError {
     },
     #[error("beam linear solver: {0}")]
     LinearSolver(String),
+    /// A load or motion factor could not be evaluated; `what` names what
+    /// the function drives (e.g. `line load 0`).
+    #[error("{what}: {source}")]
+    TimeFunction {
+        what: String,
+        source: crate::function::TimeFunctionError,
+    },
 }
 
 impl BeamError {

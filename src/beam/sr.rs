@@ -49,7 +49,7 @@ use nalgebra::{SMatrix, SVector};
 use super::ad::{Dual, Real};
 use super::centreline::{hermite_points, HermitePoint};
 use super::hermite::HermiteElement;
-use super::quadrature;
+use crate::quadrature;
 use super::rotation::*;
 
 /// Number of element DoFs.
@@ -185,8 +185,8 @@ impl SrElement {
     /// An element from its reference centreline and initial nodal triads.
     pub fn new(reference: HermiteElement, section: SrSection, q0: [Quat<f64>; 3]) -> Self {
         let force_pts = triad_points(&reference, quadrature::lobatto3());
-        let moment_pts = triad_points(&reference, quadrature::gauss(3));
-        let inertia_pts = triad_points(&reference, quadrature::gauss(3));
+        let moment_pts = triad_points(&reference, quadrature::gauss_legendre(3));
+        let inertia_pts = triad_points(&reference, quadrature::gauss_legendre(3));
         let mut e = SrElement {
             reference,
             section,

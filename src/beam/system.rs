@@ -29,7 +29,7 @@ use super::hermite::HermiteElement;
 use super::rotation::{self as rot, Quat};
 use super::sr::{GpRotState, LieAlpha, SrElement, SrSection, SR_DOFS};
 use super::tf::{TfElement, TfStiffness};
-use super::timefn::TimeFunction;
+use crate::function::TimeFunction;
 use super::BeamError;
 
 /// Which element formulation a beam uses.
@@ -861,7 +861,7 @@ impl BeamSystem {
     /// the Hermite fields) plus the SR rotational part.
     pub fn angular_momentum(&self, st: &BeamState) -> [f64; 3] {
         let mut h = [0.0; 3];
-        let (xs, ws) = super::quadrature::gauss(4);
+        let (xs, ws) = crate::quadrature::gauss_legendre(4);
         for (k, e) in self.elements.iter().enumerate() {
             let r = self.element_hermite(k, st);
             let v = self.element_hermite_velocity(k, st);
@@ -885,30 +885,30 @@ impl BeamSystem {
     }
 
     /// Potential of the dead point forces and line loads at time t: -f(t).x.
-    pub fn load_potential(&self, st: &BeamState, t: f64) -> f64 {
-        let f = self.dead_loads(t);
-        -f.iter().zip(&st.x).map(|(a, b)| a * b).sum::<f64>()
+    pub fn load_potential(&self, st: &BeamState, t: f64) -> Result<f64, BeamError> {
+        let f = self.dead_loads(t)?;
+        Ok(-f.iter().zip(&st.x).map(|(a, b)| a * b).sum::<f64>())
     }
 
     /// Dead (configuration-independent) external forces at time t.
-    fn dead_loads(&self, t: f64) -> Vec<f64> {
+    fn dead_loads(&self, t: f64) -> Result<Vec<f64>, BeamError> {
         let mut f = vec![0.0; self.n_dofs()];
-        for p in &self.conditions.point_forces {
-            let s = p.f.eval(t);
+        for (k, p) in self.conditions.point_forces.iter().enumerate() {
+            let s = factor(&p.f, t, || format!("point force {k}"))?;
             for i in 0..3 {
                 f[p.node.pos + i] += s * p.force[i];
             }
         }
-        for m in &self.conditions.point_moments {
+        for (k, m) in self.conditions.point_moments.iter().enumerate() {
             if let Some((r, _)) = m.node.rot {
-                let s = m.f.eval(t);
+                let s = factor(&m.f, t, || format!("point moment {k}"))?;
                 for i in 0..3 {
                     f[r + i] += s * m.moment[i];
                 }
             }
         }
-        for l in &self.conditions.line_loads {
-            let s = l.f.eval(t);
+        for (k, l) in self.conditions.line_loads.iter().enumerate() {
+            let s = factor(&l.f, t, || format!("line load {k}"))?;
             for &e in &l.elements {
                 let el = &self.elements[e];
                 let fe =
@@ -918,7 +918,7 @@ impl BeamSystem {
                 }
             }
         }
-        f
+        Ok(f)
     }
 
     /// Residual and tangent (all DoFs) of state `st` at time `t`.
@@ -929,7 +929,7 @@ impl BeamSystem {
         t: f64,
         dynamic: Option<(&BeamState, f64)>,
         ext: Option<&External>,
-    ) -> Assembly {
+    ) -> Result<Assembly, BeamError> {
         use rayon::prelude::*;
         let n = self.n_dofs();
         let ga = self.gen_alpha;
@@ -1000,15 +1000,15 @@ impl BeamSystem {
                 }
             }
         }
-        for (i, f) in self.dead_loads(t).into_iter().enumerate() {
+        for (i, f) in self.dead_loads(t)?.into_iter().enumerate() {
             r[i] -= f;
         }
         // TF point moments: pseudo-force m x t / |t|^2 on the tangent DoFs.
-        for m in &self.conditions.point_moments {
+        for (k, m) in self.conditions.point_moments.iter().enumerate() {
             if m.node.rot.is_some() {
                 continue;
             }
-            let s = m.f.eval(t);
+            let s = factor(&m.f, t, || format!("point moment {k}"))?;
             let mm = [s * m.moment[0], s * m.moment[1], s * m.moment[2]];
             let d = m.node.tan;
             let tv = [st.x[d], st.x[d + 1], st.x[d + 2]];
@@ -1052,10 +1052,10 @@ impl BeamSystem {
                 }
             }
         }
-        Assembly {
+        Ok(Assembly {
             residual: r,
             tangent: trip,
-        }
+        })
     }
 
     /// (v, vdot, a) at n+1 of all DoFs from the trial x (translational entries only).
@@ -1085,19 +1085,22 @@ impl BeamSystem {
     }
 
     /// Sets prescribed DoFs of `st` to their values at time t (prev: values at the start of the step).
-    fn apply_prescribed(&self, st: &mut BeamState, prev_time: f64, t: f64) {
+    fn apply_prescribed(&self, st: &mut BeamState, prev_time: f64, t: f64) -> Result<(), BeamError> {
         // Rotation components: collect per slot.
         let mut per_slot: std::collections::BTreeMap<usize, Vec<(usize, &TimeFunction)>> =
             Default::default();
         for p in &self.conditions.prescribed {
             match p {
-                Prescribed::Value { dof, base, f } => st.x[*dof] = base + f.eval(t),
+                Prescribed::Value { dof, base, f } => {
+                    st.x[*dof] = base + factor(f, t, || format!("prescribed value of DoF {dof}"))?
+                }
                 Prescribed::Rotation { slot, comp, f } => {
                     per_slot.entry(*slot).or_default().push((*comp, f))
                 }
             }
         }
         for (slot, comps) in per_slot {
+            let what = |c: usize| format!("prescribed rotation component {c} of rotation slot {slot}");
             let mut all = [false; 3];
             for (c, _) in &comps {
                 all[*c] = true;
@@ -1105,19 +1108,19 @@ impl BeamSystem {
             if all.iter().all(|x| *x) {
                 let mut psi = [0.0; 3];
                 for (c, f) in &comps {
-                    psi[*c] = f.eval(t);
+                    psi[*c] = factor(f, t, || what(*c))?;
                 }
                 st.rot[slot] = rot::qexp(psi);
             } else {
                 let mut d = [0.0; 3];
                 for (c, f) in &comps {
-                    d[*c] = f.eval(t) - f.eval(prev_time);
+                    d[*c] = factor(f, t, || what(*c))? - factor(f, prev_time, || what(*c))?;
                 }
                 st.rot[slot] = rot::qnormalize(rot::qmul(rot::qexp(d), st.rot[slot]));
             }
         }
-        for r in &self.conditions.rigid {
-            let angle = r.omega.integral(t);
+        for (k, r) in self.conditions.rigid.iter().enumerate() {
+            let angle = r.omega.integral(0.0, t).map_err(|source| rigid_error(k, source))?;
             let q = rot::qexp(rot::scalef(r.axis, angle));
             for &b in &r.beams {
                 for nd in &self.beams[b].nodes {
@@ -1143,13 +1146,14 @@ impl BeamSystem {
                 }
             }
         }
+        Ok(())
     }
 
     /// Exact velocities/accelerations of rigidly rotating DoFs at time t.
-    fn apply_rigid_rates(&self, st: &mut BeamState, t: f64) {
-        for r in &self.conditions.rigid {
-            let w = r.omega.eval(t);
-            let wd = r.omega.derivative(t);
+    fn apply_rigid_rates(&self, st: &mut BeamState, t: f64) -> Result<(), BeamError> {
+        for (k, r) in self.conditions.rigid.iter().enumerate() {
+            let w = r.omega.eval(t).map_err(|source| rigid_error(k, source))?;
+            let wd = r.omega.derivative(t).map_err(|source| rigid_error(k, source))?;
             let om = rot::scalef(r.axis, w);
             let al = rot::scalef(r.axis, wd);
             for &b in &r.beams {
@@ -1166,6 +1170,7 @@ impl BeamSystem {
                 }
             }
         }
+        Ok(())
     }
 
     fn free_norm(&self, r: &[f64]) -> f64 {
@@ -1216,7 +1221,7 @@ impl BeamSystem {
     ) -> Result<BeamState, BeamError> {
         let mut st = prev.clone();
         st.time = t;
-        self.apply_prescribed(&mut st, prev.time, t);
+        self.apply_prescribed(&mut st, prev.time, t)?;
         *report = StepReport {
             time: t,
             ..Default::default()
@@ -1242,7 +1247,7 @@ impl BeamSystem {
                 }
             }
             hook(self, &st, &mut ext);
-            let asm = self.assemble(&st, t, dynamic.map(|h| (prev, h)), Some(&ext));
+            let asm = self.assemble(&st, t, dynamic.map(|h| (prev, h)), Some(&ext))?;
             let rn = self.free_norm(&asm.residual);
             if let Some((base, delta, rb, alpha)) = &mut last {
                 // Backtracking on the residual norm: penalty contact
@@ -1382,6 +1387,7 @@ impl BeamSystem {
                     }
                     target = t;
                 }
+                Err(e @ BeamError::TimeFunction { .. }) => return Err(e),
                 Err(e) => {
                     halvings += 1;
                     if halvings > self.newton.max_halvings {
@@ -1408,7 +1414,7 @@ impl BeamSystem {
     /// centreline DoFs (rotational accelerations start at zero).
     pub fn initialize_accelerations(&mut self) -> Result<(), BeamError> {
         let t = self.state.time;
-        let asm = self.assemble(&self.state, t, None, None);
+        let asm = self.assemble(&self.state, t, None, None)?;
         let mut trip: Vec<(usize, usize, f64)> = Vec::new();
         for e in &self.elements {
             for i in 0..12 {
@@ -1447,7 +1453,7 @@ impl BeamSystem {
             }
         }
         let mut st = self.state.clone();
-        self.apply_rigid_rates(&mut st, t);
+        self.apply_rigid_rates(&mut st, t)?;
         self.state = st;
         Ok(())
     }
@@ -1462,29 +1468,30 @@ impl BeamSystem {
     /// kinematic update: the same state as [`step`](Self::step) (prescribed
     /// values, generalized-alpha rates of translations, rigid-motion rates)
     /// without assembling or solving. Returns false and does nothing when
-    /// some DoF is free.
-    pub fn step_prescribed(&mut self, h: f64) -> bool {
+    /// some DoF is free; on an error the state is unchanged.
+    pub fn step_prescribed(&mut self, h: f64) -> Result<bool, BeamError> {
         if self.n_free != 0 {
-            return false;
+            return Ok(false);
         }
         let prev = self.state.clone();
         let t = prev.time + h;
         let mut st = prev.clone();
         st.time = t;
-        self.apply_prescribed(&mut st, prev.time, t);
-        self.finish_step(&prev, st, h, t);
-        true
+        self.apply_prescribed(&mut st, prev.time, t)?;
+        self.finish_step(&prev, st, h, t)?;
+        Ok(true)
     }
 
     /// Completes a step from `prev` to the converged positions `st` at
     /// time t: generalized-alpha rates, rotational state at the inertia
     /// points, rigid-motion rates; `st` becomes the current state.
-    fn finish_step(&mut self, prev: &BeamState, st: BeamState, h: f64, t: f64) {
-        self.state = self.finished(prev, st, h, t);
+    fn finish_step(&mut self, prev: &BeamState, st: BeamState, h: f64, t: f64) -> Result<(), BeamError> {
+        self.state = self.finished(prev, st, h, t)?;
+        Ok(())
     }
 
     /// The state [`finish_step`](Self::finish_step) makes current.
-    fn finished(&self, prev: &BeamState, mut st: BeamState, h: f64, t: f64) -> BeamState {
+    fn finished(&self, prev: &BeamState, mut st: BeamState, h: f64, t: f64) -> Result<BeamState, BeamError> {
         let (v, vd, a) = self.accelerations(&st, prev, h);
         for i in 0..self.n_dofs() {
             if self.dof_kind[i] == DofKind::Translation {
@@ -1504,9 +1511,9 @@ impl BeamSystem {
                 );
             }
         }
-        self.apply_rigid_rates(&mut st, t);
+        self.apply_rigid_rates(&mut st, t)?;
         st.step = prev.step + 1;
-        st
+        Ok(st)
     }
 
     /// One generalized-alpha step of size h.
@@ -1555,8 +1562,9 @@ impl BeamSystem {
                 report.residuals = rep.residuals;
                 report.increments = rep.increments;
                 report.line_search_cuts += rep.line_search_cuts;
-                Ok(self.finished(prev, st, h, t))
+                self.finished(prev, st, h, t)
             }
+            Err(e @ BeamError::TimeFunction { .. }) => Err(e),
             Err(_) if depth < self.newton.max_halvings => {
                 report.halvings += 1;
                 let mid = self.substeps(prev, prev.time + 0.5 * h, depth + 1, hook, report)?;
@@ -1565,6 +1573,16 @@ impl BeamSystem {
             Err(e) => Err(e),
         }
     }
+}
+
+/// The value of a load or motion factor at t; `what` names what it drives.
+fn factor(f: &TimeFunction, t: f64, what: impl FnOnce() -> String) -> Result<f64, BeamError> {
+    f.eval(t).map_err(|source| BeamError::TimeFunction { what: what(), source })
+}
+
+/// The error of rigid rotation `k`'s angular velocity.
+fn rigid_error(k: usize, source: crate::function::TimeFunctionError) -> BeamError {
+    BeamError::TimeFunction { what: format!("angular velocity of rigid rotation {k}"), source }
 }
 
 /// Default SR triads: the smallest rotation from e1 to the nodal tangent at
@@ -1723,7 +1741,7 @@ mod tests {
         let (sys, prev, st, h) = mixed_system();
         let t = 0.3;
         let ext = external(&sys, &st, &prev, h);
-        let asm = sys.assemble(&st, t, Some((&prev, h)), Some(&ext));
+        let asm = sys.assemble(&st, t, Some((&prev, h)), Some(&ext)).unwrap();
         let n = sys.n_dofs();
         let mut k = vec![0.0; n * n];
         for &(i, j, v) in &asm.tangent {
@@ -1741,7 +1759,7 @@ mod tests {
                 }
             }
             let ext = external(&sys, &s, &prev, h);
-            sys.assemble(&s, t, Some((&prev, h)), Some(&ext)).residual
+            sys.assemble(&s, t, Some((&prev, h)), Some(&ext)).unwrap().residual
         };
         let scale = k.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for j in (0..n).filter(|&j| sys.is_free(j)) {
@@ -1822,7 +1840,7 @@ mod tests {
             triads: None,
         };
         let mut sys = BeamSystem::new(&[spec], &[]).unwrap();
-        let omega = TimeFunction::from_fn(|t| 2.0 + t);
+        let omega = TimeFunction::Polynomial(vec![(2.0, 0.0), (1.0, 1.0)]);
         sys.set_conditions(Conditions {
             rigid: vec![RigidRotation {
                 beams: vec![0],
@@ -1838,7 +1856,7 @@ mod tests {
         assert!(kin.is_fully_prescribed());
         for _ in 0..10 {
             sys.step(0.05).unwrap();
-            assert!(kin.step_prescribed(0.05));
+            assert!(kin.step_prescribed(0.05).unwrap());
         }
         let (a, b) = (sys.state(), kin.state());
         for (x, y) in [(&a.x, &b.x), (&a.v, &b.v), (&a.a, &b.a)] {
@@ -1886,7 +1904,7 @@ mod prescribed_rotation_tests {
         c.prescribed.push(Prescribed::Rotation {
             slot,
             comp: 2,
-            f: TimeFunction::from_fn(|t| std::f64::consts::PI * t),
+            f: TimeFunction::Polynomial(vec![(std::f64::consts::PI, 1.0)]),
         });
         sys.set_conditions(c);
         sys.run_static(8, 1.0).unwrap();

@@ -40,7 +40,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::centreline::{hermite_points, HermitePoint, Mat12, Vec12};
 use super::hermite::HermiteElement;
-use super::quadrature;
+use crate::quadrature;
 
 type V6 = SVector<f64, 6>;
 type M6 = SMatrix<f64, 6, 6>;
@@ -73,7 +73,7 @@ pub const TF_GAUSS_POINTS: usize = 4;
 
 impl TfElement {
     pub fn new(reference: HermiteElement, stiffness: TfStiffness) -> Self {
-        let points = hermite_points(&reference, quadrature::gauss(TF_GAUSS_POINTS));
+        let points = hermite_points(&reference, quadrature::gauss_legendre(TF_GAUSS_POINTS));
         let colloc = hermite_points(&reference, (vec![-1.0, 0.0, 1.0], vec![0.0; 3]));
         let mut ml = [[0.0; 3]; 3];
         for p in &points {

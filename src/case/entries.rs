@@ -17,7 +17,7 @@ pub fn value_error(file: &Path, dict: &Dict, key: &str, msg: impl Into<String>) 
 
 /// An error at a given place.
 pub fn at(file: &Path, span: Span, key: &str, msg: impl Into<String>) -> FoamError {
-    FoamError::Value { file: file.to_path_buf(), line: span.line, col: span.col, key: key.to_string(), msg: msg.into() }
+    FoamError::at(file, span, key, msg)
 }
 
 /// The single token of a primitive entry.

@@ -154,7 +154,7 @@ pub fn advance_beams(
             }
             // Prescribed motion (every DoF given): a kinematic update, no
             // assembly, no Newton solve, and no force can change it.
-            if model.system.step_prescribed(dt) {
+            if model.system.step_prescribed(dt)? {
                 return Ok(StepReport {
                     time: model.system.state().time,
                     ..Default::default()

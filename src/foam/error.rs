@@ -49,6 +49,13 @@ pub enum FoamError {
 }
 
 impl FoamError {
+    /// A [`FoamError::Value`] at `span` of `file` for the entry `key`.
+    pub fn at(file: &std::path::Path, span: crate::foam::Span, key: &str, msg: impl Into<String>) -> FoamError {
+        FoamError::Value { file: file.to_path_buf(), line: span.line, col: span.col, key: key.to_string(), msg: msg.into() }
+    }
+}
+
+impl FoamError {
     /// The file the error refers to.
     pub fn file(&self) -> &std::path::Path {
         match self {

@@ -12,7 +12,7 @@ use crate::beam::cases::*;
 use crate::beam::linear_frame::{generalized_frequencies, LinearFrame, Member};
 use crate::beam::rotation as rot;
 use crate::beam::system::*;
-use crate::beam::timefn::TimeFunction;
+use crate::function::TimeFunction;
 use crate::beam::BeamError;
 use crate::report::Task;
 use crate::report::{Check, Report};
@@ -92,7 +92,7 @@ pub fn endmoment_study(
     c.point_moments.push(PointMoment {
         node: sys.beams[0].nodes[tipn.node],
         moment: [0.0, 0.0, 2.0 * PI * ei / l],
-        f: TimeFunction::from_fn(|t| t),
+        f: TimeFunction::ramp(1.0),
     });
     sys.set_conditions(c);
     let mut run = EndMomentRun {
@@ -188,7 +188,7 @@ pub fn tipforce_study(el: ElementType, n: usize) -> Result<TipForceRun, BeamErro
     c.point_forces.push(PointForce {
         node: sys.beams[0].nodes[tipn.node],
         force: [0.0, -1.0, 0.0],
-        f: TimeFunction::from_fn(|t| t),
+        f: TimeFunction::ramp(1.0),
     });
     sys.set_conditions(c);
     let mut run = TipForceRun {
@@ -289,7 +289,7 @@ pub fn bend45_study(n: usize) -> Result<BendRun, BeamError> {
         point_forces: vec![PointForce {
             node: sys.beams[0].nodes[tipn.node],
             force: [0.0, 0.0, 1.0],
-            f: TimeFunction::from_fn(|t| t),
+            f: TimeFunction::ramp(1.0),
         }],
         ..Default::default()
     };
@@ -457,14 +457,14 @@ pub fn swing_study(el: ElementType, dt: f64, t_end: f64) -> Result<f64, BeamErro
         ..Default::default()
     });
     sys.initialize_accelerations()?;
-    let energy = |s: &BeamSystem| {
-        s.kinetic_energy(s.state()) + s.strain_energy(s.state()) + s.load_potential(s.state(), 0.0)
+    let energy = |s: &BeamSystem| -> Result<f64, BeamError> {
+        Ok(s.kinetic_energy(s.state()) + s.strain_energy(s.state()) + s.load_potential(s.state(), 0.0)?)
     };
-    let e0 = energy(&sys);
+    let e0 = energy(&sys)?;
     let mut worst: f64 = 0.0;
     for _ in 0..(t_end / dt).round() as usize {
         sys.step(dt)?;
-        worst = worst.max((energy(&sys) - e0).abs());
+        worst = worst.max((energy(&sys)? - e0).abs());
     }
     Ok(worst / e0.abs())
 }
@@ -649,7 +649,7 @@ pub fn rightangle_study_with(
     p: SectionProps,
 ) -> Result<RightAngleRun, BeamError> {
     let (mut sys, elbow, tipn) = rightangle_system(n, p)?;
-    let pulse = TimeFunction::table(vec![[0.0, 0.0], [1.0, 50.0], [2.0, 0.0]]);
+    let pulse = TimeFunction::table(vec![(0.0, 0.0), (1.0, 50.0), (2.0, 0.0)]).expect("increasing times");
     let mut c = sys.conditions.clone();
     c.point_forces.push(PointForce {
         node: sys.beams[elbow.beam].nodes[elbow.node],
@@ -704,8 +704,8 @@ pub fn linearised_frequencies(sys: &BeamSystem) -> Result<Vec<f64>, BeamError> {
         }
         m
     };
-    let k = dense(&sys.assemble(st, st.time, None, None).tangent);
-    let kd = dense(&sys.assemble(st, st.time, Some((st, h)), None).tangent);
+    let k = dense(&sys.assemble(st, st.time, None, None)?.tangent);
+    let kd = dense(&sys.assemble(st, st.time, Some((st, h)), None)?.tangent);
     let m = (kd - &k) / sys.gen_alpha.c_acc(h);
     generalized_frequencies(&k, &m).ok_or_else(|| {
         BeamError::LinearSolver("linearised mass matrix is not positive definite".into())
@@ -961,7 +961,7 @@ pub fn newton_study(el: ElementType) -> Result<StepReport, BeamError> {
     c.point_forces.push(PointForce {
         node: sys.beams[0].nodes[tipn.node],
         force: [0.0, -2.0, 1.0],
-        f: TimeFunction::from_fn(|t| t),
+        f: TimeFunction::ramp(1.0),
     });
     sys.set_conditions(c);
     sys.run_static(4, 1.0)?;
@@ -1121,7 +1121,7 @@ pub fn contact_crossing_study(
         .map_or((0.0, 0.0, f64::NAN), |q| (q.force, -q.gap, q.r1[0]));
     let theta =
         |x: f64| (s.p * (2.0 * s.l_a * x - x * x) - force * (2.0 * s.c * x - x * x)) / (2.0 * s.ei);
-    let (gx, gw) = crate::beam::quadrature::gauss(6);
+    let (gx, gw) = crate::quadrature::gauss_legendre(6);
     // theta^2 is a quartic: 6 Gauss points integrate it exactly.
     let shortening: f64 = gx
         .iter()
@@ -1168,7 +1168,7 @@ pub struct ImpactRun {
 /// Linear momentum int rho A v ds (position weights of the Hermite basis
 /// sum to one, so this is also the sum of the position-DoF forces' impulse).
 pub fn linear_momentum(sys: &BeamSystem, st: &BeamState, beams: &[usize]) -> [f64; 3] {
-    let (xs, ws) = crate::beam::quadrature::gauss(4);
+    let (xs, ws) = crate::quadrature::gauss_legendre(4);
     let mut p = [0.0; 3];
     for &b in beams {
         let rho_a = sys.beams[b].props.rho_a;

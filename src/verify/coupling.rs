@@ -494,7 +494,7 @@ pub fn lattice_geometry(
     let mut out = Vec::new();
     for k in 0..=samples {
         let t = t_end * k as f64 / samples as f64;
-        let angle = rot.omega.integral(t);
+        let angle = rot.omega.integral(0.0, t)?;
         let q = nalgebra::Rotation3::from_axis_angle(&axis, angle);
         let mut st = sys.state().clone();
         for b in &sys.beams {
