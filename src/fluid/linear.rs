@@ -13,11 +13,9 @@
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use rayon::prelude::*;
 
-use super::sparse::spmv;
 use crate::linalg::{
-    fgmres_in, CsrRef, FgmresWorkspace, KrylovParams, LinalgError, SaddleParams,
+    fgmres_in, CsrRef, FgmresWorkspace, Ilu0, KrylovParams, LinalgError, SaddleParams,
     SaddlePointPreconditioner, F32_OPERATOR_MIN_RTOL,
 };
 
@@ -123,9 +121,11 @@ pub(crate) enum LinearSolver {
         restart: usize,
         rtol: f64,
         max_iter: usize,
-        ilu: Ilu0,
+        /// Built at the first solve.
+        ilu: Option<Ilu0>,
         /// ILU(0) of the current matrix is in `ilu`.
         factored: bool,
+        krylov: FgmresWorkspace,
     },
     Block(Box<BlockFgmres>),
 }
@@ -184,8 +184,9 @@ impl LinearSolver {
                 restart: restart.max(1),
                 rtol,
                 max_iter,
-                ilu: Ilu0::new(row_ptr, col),
+                ilu: None,
                 factored: false,
+                krylov: FgmresWorkspace::default(),
             },
             LinearSolverKind::BlockFgmres {
                 restart,
@@ -306,34 +307,15 @@ impl LinearSolver {
                 max_iter,
                 ilu,
                 factored,
+                krylov,
             } => {
-                let t0 = std::time::Instant::now();
-                let rebuilt = !*factored;
-                if rebuilt {
-                    ilu.factor(row_ptr, col, values)?;
-                    *factored = true;
-                }
-                let setup = t0.elapsed().as_secs_f64();
-                let t1 = std::time::Instant::now();
-                let op = |v: &[f64], out: &mut [f64]| spmv(row_ptr, col, values, v, out);
-                let tol = rtol.max(loose);
-                let (it, rel) = gmres(
-                    &op,
-                    &|v: &mut [f64]| ilu.apply(row_ptr, col, v),
-                    b,
-                    x,
-                    *restart,
-                    tol,
-                    *max_iter,
-                )?;
-                Ok(LinearStats {
-                    iterations: it,
-                    relative_residual: rel,
-                    setup_seconds: setup,
-                    solve_seconds: t1.elapsed().as_secs_f64(),
-                    rebuilt,
-                    rtol: tol,
-                })
+                let m = CsrRef::new(n, n, row_ptr, col, values).map_err(LinearError::Block)?;
+                let params = KrylovParams {
+                    rtol: rtol.max(loose),
+                    max_iter: *max_iter,
+                    restart: *restart,
+                };
+                ilu_gmres(ilu, factored, krylov, &m, b, x, &params)
             }
             LinearSolver::Block(bf) => {
                 // The pattern is checked once; later solves on the same
@@ -408,34 +390,14 @@ impl BlockFgmres {
         tol: f64,
         spent: usize,
     ) -> Result<LinearStats, LinearError> {
-        let (rp, col, values) = (m.row_ptr(), m.col(), m.val());
-        let t0 = std::time::Instant::now();
-        let ilu = self.ilu.get_or_insert_with(|| Ilu0::new(rp, col));
-        let rebuilt = !self.ilu_factored;
-        if rebuilt {
-            ilu.factor(rp, col, values)?;
-            self.ilu_factored = true;
-        }
-        let setup = t0.elapsed().as_secs_f64();
-        let t1 = std::time::Instant::now();
-        let op = |v: &[f64], out: &mut [f64]| spmv(rp, col, values, v, out);
-        let (it, rel) = gmres(
-            &op,
-            &|v: &mut [f64]| ilu.apply(rp, col, v),
-            b,
-            x,
-            self.restart,
-            tol,
-            DEFAULT_GMRES_MAX_ITER,
-        )?;
-        Ok(LinearStats {
-            iterations: spent + it,
-            relative_residual: rel,
-            setup_seconds: setup,
-            solve_seconds: t1.elapsed().as_secs_f64(),
-            rebuilt,
+        let params = KrylovParams {
             rtol: tol,
-        })
+            max_iter: DEFAULT_GMRES_MAX_ITER,
+            restart: self.restart,
+        };
+        let mut stats = ilu_gmres(&mut self.ilu, &mut self.ilu_factored, &mut self.krylov, m, b, x, &params)?;
+        stats.iterations += spent;
+        Ok(stats)
     }
 
     /// Builds or refreshes the preconditioner for `m`.
@@ -570,217 +532,52 @@ impl BlockFgmres {
     }
 }
 
-/// Incomplete LU factorization with zero fill on a fixed CSR pattern.
-/// L is unit lower triangular, both factors are stored in one value array.
-pub(crate) struct Ilu0 {
-    diag: Vec<usize>,
-    lu: Vec<f64>,
-}
-
-impl Ilu0 {
-    pub fn new(row_ptr: &[usize], col: &[u32]) -> Ilu0 {
-        let n = row_ptr.len() - 1;
-        let diag = (0..n)
-            .map(|r| {
-                let row = &col[row_ptr[r]..row_ptr[r + 1]];
-                row_ptr[r]
-                    + row
-                        .binary_search(&(r as u32))
-                        .expect("ILU(0) needs the diagonal in the pattern")
-            })
-            .collect();
-        Ilu0 {
-            diag,
-            lu: Vec::new(),
-        }
-    }
-
-    /// Factorizes `values` (same pattern) in IKJ order.
-    pub fn factor(&mut self, rp: &[usize], col: &[u32], values: &[f64]) -> Result<(), LinearError> {
-        let n = rp.len() - 1;
-        self.lu.clear();
-        self.lu.extend_from_slice(values);
-        let (diag, lu) = (&self.diag, &mut self.lu);
-        // Position of column j in the current row, or usize::MAX.
-        let mut pos = vec![usize::MAX; n];
-        for i in 0..n {
-            for p in rp[i]..rp[i + 1] {
-                pos[col[p] as usize] = p;
-            }
-            for p in rp[i]..diag[i] {
-                let k = col[p] as usize;
-                let pivot = lu[diag[k]];
-                let l = lu[p] / pivot;
-                lu[p] = l;
-                for q in diag[k] + 1..rp[k + 1] {
-                    let pj = pos[col[q] as usize];
-                    if pj != usize::MAX {
-                        lu[pj] -= l * lu[q];
-                    }
-                }
-            }
-            let d = lu[diag[i]];
-            if d == 0.0 || !d.is_finite() {
-                return Err(LinearError::ZeroPivot { row: i });
-            }
-            for p in rp[i]..rp[i + 1] {
-                pos[col[p] as usize] = usize::MAX;
-            }
-        }
-        Ok(())
-    }
-
-    /// v <- (LU)^{-1} v.
-    pub fn apply(&self, rp: &[usize], col: &[u32], v: &mut [f64]) {
-        let n = v.len();
-        let (diag, lu) = (&self.diag, &self.lu);
-        for i in 0..n {
-            let mut s = v[i];
-            for p in rp[i]..diag[i] {
-                s -= lu[p] * v[col[p] as usize];
-            }
-            v[i] = s;
-        }
-        for i in (0..n).rev() {
-            let mut s = v[i];
-            for p in diag[i] + 1..rp[i + 1] {
-                s -= lu[p] * v[col[p] as usize];
-            }
-            v[i] = s / lu[diag[i]];
-        }
-    }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    if a.len() < 32_768 {
-        return a.iter().zip(b).map(|(x, y)| x * y).sum();
-    }
-    a.par_chunks(8192)
-        .zip(b.par_chunks(8192))
-        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
-        .sum()
-}
-
-fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    if y.len() < 32_768 {
-        y.iter_mut().zip(x).for_each(|(y, x)| *y += alpha * x);
-        return;
-    }
-    y.par_chunks_mut(8192)
-        .zip(x.par_chunks(8192))
-        .for_each(|(y, x)| y.iter_mut().zip(x).for_each(|(y, x)| *y += alpha * x));
-}
-
-/// Restarted GMRES(m), right preconditioned (`A M^{-1} y = b`, `x = M^{-1} y`),
-/// modified Gram-Schmidt with one reorthogonalisation pass, Givens rotations.
-/// Starts from x = 0 and stops when `|b - A x| <= rtol |b|`.
-/// Returns (iterations, relative residual).
-pub(crate) fn gmres(
-    op: &dyn Fn(&[f64], &mut [f64]),
-    precond: &dyn Fn(&mut [f64]),
+/// Restarted GMRES right-preconditioned with ILU(0) (FGMRES with a fixed
+/// preconditioner is GMRES), from x = 0, to `|b - A x| <= rtol |b|`. The
+/// factorization in `ilu` is redone when `factored` is false.
+fn ilu_gmres(
+    ilu: &mut Option<Ilu0>,
+    factored: &mut bool,
+    krylov: &mut FgmresWorkspace,
+    m: &CsrRef,
     b: &[f64],
     x: &mut [f64],
-    m: usize,
-    rtol: f64,
-    max_iter: usize,
-) -> Result<(usize, f64), LinearError> {
-    let n = b.len();
+    params: &KrylovParams,
+) -> Result<LinearStats, LinearError> {
+    let t0 = std::time::Instant::now();
+    let rebuilt = !*factored;
+    if rebuilt {
+        match ilu {
+            Some(f) => f.update(m),
+            None => Ilu0::new(m).map(|f| *ilu = Some(f)),
+        }
+        .map_err(|e| match e {
+            LinalgError::BadDiagonal { row, .. } => LinearError::ZeroPivot { row },
+            e => LinearError::Block(e),
+        })?;
+        *factored = true;
+    }
+    let setup = t0.elapsed().as_secs_f64();
+    let t1 = std::time::Instant::now();
+    let pre = ilu.as_ref().expect("factored above");
     x.iter_mut().for_each(|v| *v = 0.0);
-    let bnorm = dot(b, b).sqrt();
-    if bnorm == 0.0 {
-        return Ok((0, 0.0));
-    }
-    let mut v: Vec<Vec<f64>> = (0..=m).map(|_| vec![0.0; n]).collect();
-    let mut h = vec![vec![0.0; m]; m + 1];
-    let (mut cs, mut sn, mut g) = (vec![0.0; m], vec![0.0; m], vec![0.0; m + 1]);
-    let mut w = vec![0.0; n];
-    let mut z = vec![0.0; n];
-    let mut r = b.to_vec();
-    let mut total = 0;
-    loop {
-        // r = b - A x
-        if total > 0 {
-            op(x, &mut w);
-            r.iter_mut()
-                .zip(b.iter().zip(&w))
-                .for_each(|(r, (b, w))| *r = b - w);
+    let st = fgmres_in(krylov, m, pre, b, x, params).map_err(|e| match e {
+        LinalgError::NotConverged { iterations, rtol, reached, .. } => {
+            LinearError::GmresNotConverged { iterations, rtol, reached }
         }
-        let beta = dot(&r, &r).sqrt();
-        let rel = beta / bnorm;
-        if !rel.is_finite() {
-            return Err(LinearError::GmresNonFinite { iterations: total });
+        LinalgError::NonFinite { iterations, .. } | LinalgError::Breakdown { iterations, .. } => {
+            LinearError::GmresNonFinite { iterations }
         }
-        if rel <= rtol {
-            return Ok((total, rel));
-        }
-        if total >= max_iter {
-            return Err(LinearError::GmresNotConverged {
-                iterations: total,
-                rtol,
-                reached: rel,
-            });
-        }
-        v[0].iter_mut().zip(&r).for_each(|(v, r)| *v = r / beta);
-        g.iter_mut().for_each(|g| *g = 0.0);
-        g[0] = beta;
-        let mut k_used = 0;
-        for k in 0..m {
-            z.copy_from_slice(&v[k]);
-            precond(&mut z);
-            op(&z, &mut w);
-            for _pass in 0..2 {
-                for j in 0..=k {
-                    let hjk = dot(&w, &v[j]);
-                    h[j][k] += hjk;
-                    axpy(-hjk, &v[j], &mut w);
-                }
-            }
-            let hn = dot(&w, &w).sqrt();
-            h[k + 1][k] = hn;
-            if hn > 0.0 {
-                let inv = 1.0 / hn;
-                v[k + 1].iter_mut().zip(&w).for_each(|(v, w)| *v = w * inv);
-            }
-            for j in 0..k {
-                let t = cs[j] * h[j][k] + sn[j] * h[j + 1][k];
-                h[j + 1][k] = -sn[j] * h[j][k] + cs[j] * h[j + 1][k];
-                h[j][k] = t;
-            }
-            let d = (h[k][k] * h[k][k] + hn * hn).sqrt();
-            if d == 0.0 || !d.is_finite() {
-                return Err(LinearError::GmresNonFinite { iterations: total });
-            }
-            cs[k] = h[k][k] / d;
-            sn[k] = hn / d;
-            h[k][k] = d;
-            h[k + 1][k] = 0.0;
-            g[k + 1] = -sn[k] * g[k];
-            g[k] *= cs[k];
-            total += 1;
-            k_used = k + 1;
-            if g[k + 1].abs() / bnorm <= rtol || hn == 0.0 || total >= max_iter {
-                break;
-            }
-        }
-        // Back substitution for y, then x += M^{-1} V y.
-        let mut y = vec![0.0; k_used];
-        for i in (0..k_used).rev() {
-            let mut s = g[i];
-            for j in i + 1..k_used {
-                s -= h[i][j] * y[j];
-            }
-            y[i] = s / h[i][i];
-        }
-        z.iter_mut().for_each(|z| *z = 0.0);
-        for (j, yj) in y.iter().enumerate() {
-            axpy(*yj, &v[j], &mut z);
-        }
-        precond(&mut z);
-        axpy(1.0, &z, x);
-        for row in h.iter_mut() {
-            row.iter_mut().for_each(|e| *e = 0.0);
-        }
-    }
+        e => LinearError::Block(e),
+    })?;
+    Ok(LinearStats {
+        iterations: st.iterations,
+        relative_residual: st.relative_residual,
+        setup_seconds: setup,
+        solve_seconds: t1.elapsed().as_secs_f64(),
+        rebuilt,
+        rtol: params.rtol,
+    })
 }
 
 #[cfg(test)]
@@ -824,7 +621,7 @@ mod tests {
         let n = rp.len() - 1;
         let x_true: Vec<f64> = (0..n).map(|i| ((i * 7) % 13) as f64 - 6.0).collect();
         let mut b = vec![0.0; n];
-        spmv(&rp, &col, &val, &x_true, &mut b);
+        CsrRef::new(n, n, &rp, &col, &val).unwrap().spmv(&x_true, &mut b);
         for kind in [
             LinearSolverKind::Direct,
             LinearSolverKind::Gmres {
@@ -875,21 +672,13 @@ mod tests {
             }
             rp.push(col.len());
         }
-        let mut ilu = Ilu0::new(&rp, &col);
-        ilu.factor(&rp, &col, &val).unwrap();
+        let m = CsrRef::new(n, n, &rp, &col, &val).unwrap();
+        let ilu = Ilu0::new(&m).unwrap();
         let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
         let mut x = vec![0.0; n];
-        let op = |v: &[f64], out: &mut [f64]| spmv(&rp, &col, &val, v, out);
-        let (it, rel) = gmres(
-            &op,
-            &|v: &mut [f64]| ilu.apply(&rp, &col, v),
-            &b,
-            &mut x,
-            5,
-            1e-12,
-            10,
-        )
-        .unwrap();
+        let params = KrylovParams { rtol: 1e-12, max_iter: 10, restart: 5 };
+        let st = crate::linalg::fgmres(&m, &ilu, &b, &mut x, &params).unwrap();
+        let (it, rel) = (st.iterations, st.relative_residual);
         assert!(it <= 2 && rel < 1e-12, "it {it} rel {rel}");
     }
 }

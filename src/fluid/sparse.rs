@@ -182,21 +182,6 @@ fn colour_cells(n_nodes: usize, cells: &[[usize; 8]]) -> Vec<Vec<u32>> {
     colours
 }
 
-/// y = A x, parallel over rows.
-pub fn spmv(row_ptr: &[usize], col: &[u32], values: &[f64], x: &[f64], y: &mut [f64]) {
-    y.par_chunks_mut(1024).enumerate().for_each(|(chunk, ys)| {
-        let r0 = chunk * 1024;
-        for (k, yr) in ys.iter_mut().enumerate() {
-            let r = r0 + k;
-            let mut s = 0.0;
-            for p in row_ptr[r]..row_ptr[r + 1] {
-                s += values[p] * x[col[p] as usize];
-            }
-            *yr = s;
-        }
-    });
-}
-
 /// A raw pointer that may be shared between threads that write disjoint
 /// indices (guaranteed by the element colouring).
 #[derive(Clone, Copy)]
