@@ -34,8 +34,27 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector3};
 
+use super::external::External;
 use super::hermite::HermiteElement;
-use super::system::{BeamState, BeamSystem, External};
+
+/// What contact reads of the beams, implemented by
+/// [`super::BeamSystem`]: contact sits below the system, which owns a
+/// contact model and asks it for forces.
+pub trait ContactBeams {
+    /// The state the current element geometry is read from.
+    type State;
+    fn n_beams(&self) -> usize;
+    /// The elements of beam `b`, consecutive.
+    fn beam_elements(&self, b: usize) -> std::ops::Range<usize>;
+    /// The beam element `e` belongs to.
+    fn element_beam(&self, e: usize) -> usize;
+    /// The stress-free centreline of element `e`.
+    fn element_reference(&self, e: usize) -> &HermiteElement;
+    /// The centreline of element `e` in state `st`.
+    fn element_hermite(&self, e: usize, st: &Self::State) -> HermiteElement;
+    /// The 12 centreline DoFs (d1, t1, d2, t2) of element `e`.
+    fn element_centreline_dofs(&self, e: usize) -> [usize; 12];
+}
 
 /// Which contact formulation a system uses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -364,20 +383,20 @@ fn element_box(h: &HermiteElement, grow: f64) -> ([f64; 3], [f64; 3]) {
 /// shared with another beam of the same contact body (a polyline's inner
 /// corners are not ends). Reference positions decide, so the answer is
 /// the same for every state.
-fn free_ends(sys: &BeamSystem, body: &[Option<usize>]) -> Vec<[bool; 2]> {
+fn free_ends<S: ContactBeams + ?Sized>(sys: &S, body: &[Option<usize>]) -> Vec<[bool; 2]> {
     let ends = |b: usize| {
-        let r = &sys.beams[b].elements;
+        let r = sys.beam_elements(b);
         [
-            sys.elements[r.start].reference().d1,
-            sys.elements[r.end - 1].reference().d2,
+            sys.element_reference(r.start).d1,
+            sys.element_reference(r.end - 1).d2,
         ]
     };
-    (0..sys.beams.len())
+    (0..sys.n_beams())
         .map(|b| {
             let [p0, p1] = ends(b);
             let tol = 1e-9 * (p1 - p0).norm().max(f64::MIN_POSITIVE);
             let shared = |p: Vector3<f64>| {
-                (0..sys.beams.len()).any(|o| {
+                (0..sys.n_beams()).any(|o| {
                     o != b
                         && body[o].is_some()
                         && body[o] == body[b]
@@ -392,8 +411,8 @@ fn free_ends(sys: &BeamSystem, body: &[Option<usize>]) -> Vec<[bool; 2]> {
 impl BeamContact {
     /// The contact model of `sys` with per-beam `body` and `radius` (one
     /// entry per system beam).
-    pub fn new(
-        sys: &BeamSystem,
+    pub fn new<S: ContactBeams + ?Sized>(
+        sys: &S,
         params: ContactParams,
         body: Vec<Option<usize>>,
         radius: Vec<f64>,
@@ -419,11 +438,11 @@ impl BeamContact {
 
     /// Element pairs of different bodies whose grown boxes overlap (sweep
     /// along x), without pairs that share DoFs (joined elements).
-    pub fn candidates(&self, sys: &BeamSystem, st: &BeamState) -> Vec<[usize; 2]> {
+    pub fn candidates<S: ContactBeams + ?Sized>(&self, sys: &S, st: &S::State) -> Vec<[usize; 2]> {
         let mut boxes: Vec<(usize, usize, [f64; 3], [f64; 3])> = Vec::new();
-        for (bi, b) in sys.beams.iter().enumerate() {
+        for bi in 0..sys.n_beams() {
             let Some(body) = self.body[bi] else { continue };
-            for e in b.elements.clone() {
+            for e in sys.beam_elements(bi) {
                 let (lo, hi) = element_box(&sys.element_hermite(e, st), self.radius[bi]);
                 boxes.push((e, body, lo, hi));
             }
@@ -454,7 +473,7 @@ impl BeamContact {
     }
 
     /// All penetrating contact points of state `st`.
-    pub fn evaluate(&self, sys: &BeamSystem, st: &BeamState) -> Vec<PairTerms> {
+    pub fn evaluate<S: ContactBeams + ?Sized>(&self, sys: &S, st: &S::State) -> Vec<PairTerms> {
         match self.params.formulation {
             Formulation::PointToPoint => self.evaluate_point_to_point(sys, st),
             Formulation::GaussPointToSegment { gauss_points } => {
@@ -464,8 +483,8 @@ impl BeamContact {
     }
 
     /// Line contact: every slave Gauss point with its closest master element.
-    fn evaluate_gpts(&self, sys: &BeamSystem, st: &BeamState, n_gp: usize) -> Vec<PairTerms> {
-        let beam_of = |e: usize| sys.elements[e].beam;
+    fn evaluate_gpts<S: ContactBeams + ?Sized>(&self, sys: &S, st: &S::State, n_gp: usize) -> Vec<PairTerms> {
+        let beam_of = |e: usize| sys.element_beam(e);
         let (xs, ws) = crate::quadrature::gauss_legendre(n_gp);
         let mut best: std::collections::BTreeMap<(usize, usize), PairTerms> = Default::default();
         for [ea, eb] in self.candidates(sys, st) {
@@ -477,7 +496,7 @@ impl BeamContact {
             };
             let radii = self.radius[beam_of(e1)] + self.radius[beam_of(e2)];
             let (h1, h2) = (sys.element_hermite(e1, st), sys.element_hermite(e2, st));
-            let h1_ref = sys.elements[e1].reference();
+            let h1_ref = sys.element_reference(e1);
             for (g, (xi, w)) in xs.iter().zip(&ws).enumerate() {
                 let jw = w * h1_ref.dr(*xi).norm();
                 let Some(t) =
@@ -498,16 +517,16 @@ impl BeamContact {
 
     /// The deepest end point contact of the pair: a free end of either
     /// element projected onto the other.
-    fn end_terms(
+    fn end_terms<S: ContactBeams + ?Sized>(
         &self,
-        sys: &BeamSystem,
+        sys: &S,
         (e1, h1): (usize, &HermiteElement),
         (e2, h2): (usize, &HermiteElement),
         radii: f64,
     ) -> Option<PairTerms> {
         let ends = |e: usize| {
-            let b = sys.elements[e].beam;
-            let r = &sys.beams[b].elements;
+            let b = sys.element_beam(e);
+            let r = sys.beam_elements(b);
             let mut xs = Vec::new();
             if e == r.start && self.free_ends[b][0] {
                 xs.push(-1.0);
@@ -536,8 +555,8 @@ impl BeamContact {
     }
 
     /// Point-to-point: a point on a node is counted once.
-    fn evaluate_point_to_point(&self, sys: &BeamSystem, st: &BeamState) -> Vec<PairTerms> {
-        let beam_of = |e: usize| sys.elements[e].beam;
+    fn evaluate_point_to_point<S: ContactBeams + ?Sized>(&self, sys: &S, st: &S::State) -> Vec<PairTerms> {
+        let beam_of = |e: usize| sys.element_beam(e);
         let mut out: Vec<PairTerms> = Vec::new();
         for [e1, e2] in self.candidates(sys, st) {
             let (b1, b2) = (beam_of(e1), beam_of(e2));
@@ -566,7 +585,7 @@ impl BeamContact {
     }
 
     /// Adds the contact forces and their derivatives of state `st`.
-    pub fn add_to(&self, sys: &BeamSystem, st: &BeamState, ext: &mut External) {
+    pub fn add_to<S: ContactBeams + ?Sized>(&self, sys: &S, st: &S::State, ext: &mut External) {
         for t in self.evaluate(sys, st) {
             let [e1, e2] = t.point.elements;
             let (d1, d2) = (
@@ -587,12 +606,12 @@ impl BeamContact {
     }
 
     /// Penalty energy of state `st` (sum of eps_c / 2 g^2, Gauss-weighted for line contact).
-    pub fn energy(&self, sys: &BeamSystem, st: &BeamState) -> f64 {
+    pub fn energy<S: ContactBeams + ?Sized>(&self, sys: &S, st: &S::State) -> f64 {
         self.evaluate(sys, st).iter().map(|t| t.energy).sum()
     }
 
     /// The penetrating contact points of state `st`.
-    pub fn points(&self, sys: &BeamSystem, st: &BeamState) -> Vec<ContactPoint> {
+    pub fn points<S: ContactBeams + ?Sized>(&self, sys: &S, st: &S::State) -> Vec<ContactPoint> {
         self.evaluate(sys, st)
             .into_iter()
             .map(|t| t.point)

@@ -28,6 +28,7 @@ pub mod cases;
 pub mod centreline;
 pub mod config;
 pub mod contact;
+pub mod external;
 pub mod hermite;
 pub mod linear_frame;
 pub mod rotation;

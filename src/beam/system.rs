@@ -25,6 +25,8 @@ use faer::prelude::*;
 use faer::sparse::{SparseColMat, Triplet};
 
 use super::centreline::{self, Mat12};
+use super::contact::{BeamContact, ContactBeams};
+pub use super::external::External;
 use super::hermite::HermiteElement;
 use super::rotation::{self as rot, Quat};
 use super::sr::{GpRotState, LieAlpha, SrElement, SrSection, SR_DOFS};
@@ -323,27 +325,6 @@ pub struct Conditions {
     pub rigid: Vec<RigidRotation>,
 }
 
-/// Forces from outside the beam model (coupling, contact) for one Newton
-/// iteration, on global DoFs. The beam residual gets -force, the tangent
-/// -(d_force_d_x + c_vel * d_force_d_v).
-#[derive(Clone, Debug, Default)]
-pub struct External {
-    pub force: Vec<f64>,
-    /// (row, col, value) of d force / d x.
-    pub d_force_d_x: Vec<(usize, usize, f64)>,
-    /// (row, col, value) of d force / d v (e.g. -eps K_BB for a velocity penalty).
-    pub d_force_d_v: Vec<(usize, usize, f64)>,
-}
-
-impl External {
-    pub fn zeros(n: usize) -> Self {
-        External {
-            force: vec![0.0; n],
-            ..Default::default()
-        }
-    }
-}
-
 /// A hook called every Newton iteration with the system and the trial state.
 pub type ExternalHook<'a> = dyn FnMut(&BeamSystem, &BeamState, &mut External) + 'a;
 
@@ -384,7 +365,7 @@ pub struct BeamSystem {
     /// Size of the model (max bounding box extent), the increment scale.
     pub size: f64,
     /// Beam-to-beam contact (`None`: no contact search at all).
-    pub contact: Option<super::contact::BeamContact>,
+    pub contact: Option<BeamContact>,
     state: BeamState,
     free: Vec<Option<usize>>,
     n_free: usize,
@@ -1572,6 +1553,28 @@ impl BeamSystem {
             }
             Err(e) => Err(e),
         }
+    }
+}
+
+impl ContactBeams for BeamSystem {
+    type State = BeamState;
+    fn n_beams(&self) -> usize {
+        self.beams.len()
+    }
+    fn beam_elements(&self, b: usize) -> std::ops::Range<usize> {
+        self.beams[b].elements.clone()
+    }
+    fn element_beam(&self, e: usize) -> usize {
+        self.elements[e].beam
+    }
+    fn element_reference(&self, e: usize) -> &HermiteElement {
+        self.elements[e].reference()
+    }
+    fn element_hermite(&self, e: usize, st: &BeamState) -> HermiteElement {
+        BeamSystem::element_hermite(self, e, st)
+    }
+    fn element_centreline_dofs(&self, e: usize) -> [usize; 12] {
+        BeamSystem::element_centreline_dofs(self, e)
     }
 }
 
