@@ -750,315 +750,362 @@ pub struct MonitorSample {
     pub values: Vec<(String, [f64; 3])>,
 }
 
+/// The analysis and its rho_inf (1 for a static analysis).
+fn read_analysis(cfg: &BeamProperties) -> Result<(Analysis, f64), BeamError> {
+    let analysis = match cfg.analysis {
+        AnalysisConfig::Static { steps, end_time } => {
+            if steps == 0 {
+                return Err(BeamError::config("analysis.steps", "must be >= 1"));
+            }
+            positive("analysis", "endTime", end_time)?;
+            Analysis::Static { steps, end_time }
+        }
+        AnalysisConfig::Dynamic {
+            dt,
+            end_time,
+            rho_inf,
+        } => {
+            positive("analysis", "dt", dt)?;
+            positive("analysis", "endTime", end_time)?;
+            if !(0.0..=1.0).contains(&rho_inf) {
+                return Err(BeamError::config(
+                    "analysis.rhoInf",
+                    format!("must lie in [0, 1] (got {rho_inf})"),
+                ));
+            }
+            Analysis::Dynamic { dt, end_time }
+        }
+    };
+    let rho_inf = match cfg.analysis {
+        AnalysisConfig::Dynamic { rho_inf, .. } => rho_inf,
+        _ => 1.0,
+    };
+    Ok((analysis, rho_inf))
+}
+
+/// The beams as specs (a polyline beam gives one spec per segment, joined
+/// at its inner corners) and the node index of every configured beam.
+fn read_beams(cfg: &BeamProperties) -> Result<(Vec<BeamSpec>, Vec<Joint>, BTreeMap<&str, BeamNodes>), BeamError> {
+    if cfg.beams.is_empty() {
+        return Err(BeamError::config("beams", "no beams defined"));
+    }
+    let mut specs: Vec<BeamSpec> = Vec::new();
+    let mut joints: Vec<Joint> = Vec::new();
+    let mut index: BTreeMap<&str, BeamNodes> = BTreeMap::new();
+    for (name, b) in &cfg.beams {
+        let entry = format!("beams.{name}");
+        let element = match b.element {
+            ElementName::TorsionFree => ElementType::TorsionFree,
+            ElementName::SimoReissner => ElementType::SimoReissner,
+        };
+        let props = b.props(&entry)?;
+        let (s, inner) = b.specs(name, &entry, element, props)?;
+        let first = specs.len();
+        let per_segment = s[0].nodes.len();
+        for (a, c) in inner {
+            let kind = if element == ElementType::SimoReissner {
+                JointKind::Rigid
+            } else {
+                JointKind::PositionTangent
+            };
+            joints.push(Joint {
+                a: NodeRef {
+                    beam: first + a,
+                    node: per_segment - 1,
+                },
+                b: NodeRef {
+                    beam: first + c,
+                    node: 0,
+                },
+                kind,
+            });
+        }
+        index.insert(
+            name,
+            BeamNodes {
+                first,
+                per_segment,
+                segments: s.len(),
+            },
+        );
+        specs.extend(s);
+    }
+    Ok((specs, joints, index))
+}
+
+/// The node index of beam `name`, or an error listing the known beams.
+fn find_beam<'a>(cfg: &BeamProperties, index: &'a BTreeMap<&str, BeamNodes>, name: &str, entry: &str) -> Result<&'a BeamNodes, BeamError> {
+    index.get(name).ok_or_else(|| {
+        BeamError::config(
+            entry,
+            format!(
+                "unknown beam '{name}'; known: {}",
+                cfg.beams.keys().cloned().collect::<Vec<_>>().join(", ")
+            ),
+        )
+    })
+}
+
+/// The configured joints, appended to those of the polyline corners.
+fn read_joints(cfg: &BeamProperties, index: &BTreeMap<&str, BeamNodes>, joints: &mut Vec<Joint>) -> Result<(), BeamError> {
+    for (k, j) in cfg.joints.iter().enumerate() {
+        let entry = format!("joints[{k}]");
+        let a = find_beam(cfg, index, &j.beams[0], &entry)?.resolve(&j.nodes[0], &entry)?;
+        let b = find_beam(cfg, index, &j.beams[1], &entry)?.resolve(&j.nodes[1], &entry)?;
+        let kind = match j.kind {
+            JointKindConfig::Rigid => JointKind::Rigid,
+            JointKindConfig::Position => JointKind::Position,
+            JointKindConfig::C1 => JointKind::PositionTangent,
+        };
+        joints.push(Joint { a, b, kind });
+    }
+    Ok(())
+}
+
+/// Newton settings; line search is on by default with contact.
+fn newton_params(cfg: &BeamProperties) -> NewtonParams {
+    NewtonParams {
+        max_iterations: cfg.newton.max_iterations,
+        residual_tol: cfg.newton.residual_tol,
+        increment_tol: cfg.newton.increment_tol,
+        max_line_search_cuts: cfg
+            .newton
+            .line_search_cuts
+            .unwrap_or(if cfg.contact.is_some() { 8 } else { 0 }),
+        ..NewtonParams::default()
+    }
+}
+
+/// The load factor of a load without a function: t / endTime in a static
+/// analysis, 1 in a dynamic one.
+fn default_load_factor(analysis: Analysis) -> TimeFunction {
+    match analysis {
+        Analysis::Static { end_time, .. } => TimeFunction::ramp(end_time),
+        Analysis::Dynamic { .. } => TimeFunction::constant(1.0),
+    }
+}
+
+/// Loads and prescribed motions of every beam, and gravity.
+fn conditions(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&str, BeamNodes>, analysis: Analysis) -> Result<Conditions, BeamError> {
+    let func = |f: &Option<TimeFnConfig>, entry: &str| match f {
+        Some(f) => f.build(&format!("{entry}.function")),
+        None => Ok(default_load_factor(analysis)),
+    };
+    let mut cond = Conditions::default();
+    for (name, b) in &cfg.beams {
+        let entry = format!("beams.{name}");
+        let nodes = &index[name.as_str()];
+        let beam_ids: Vec<usize> = (nodes.first..nodes.first + nodes.segments).collect();
+        for (k, d) in b.dirichlet.iter().enumerate() {
+            let e = format!("{entry}.dirichlet[{k}]");
+            let nr = nodes.resolve(&d.node, &e)?;
+            let nd = system.beams[nr.beam].nodes[nr.node];
+            let f = match &d.value {
+                Some(f) => f.build(&format!("{e}.value"))?,
+                None => TimeFunction::constant(0.0),
+            };
+            for dof in &d.dofs {
+                let comps: Vec<(char, usize)> = match dof.as_str() {
+                    "x" => vec![('p', 0)],
+                    "y" => vec![('p', 1)],
+                    "z" => vec![('p', 2)],
+                    "tx" => vec![('t', 0)],
+                    "ty" => vec![('t', 1)],
+                    "tz" => vec![('t', 2)],
+                    "rx" => vec![('r', 0)],
+                    "ry" => vec![('r', 1)],
+                    "rz" => vec![('r', 2)],
+                    "position" => (0..3).map(|c| ('p', c)).collect(),
+                    "tangent" => (0..3).map(|c| ('t', c)).collect(),
+                    "rotation" => (0..3).map(|c| ('r', c)).collect(),
+                    "clamp" => {
+                        let second = if nd.rot.is_some() { 'r' } else { 't' };
+                        (0..3).map(|c| ('p', c)).chain((0..3).map(|c| (second, c))).collect()
+                    }
+                    other => return Err(BeamError::config(format!("{e}.dofs"), format!("unknown component '{other}'; use x y z tx ty tz rx ry rz position tangent rotation clamp"))),
+                };
+                for (kind, c) in comps {
+                    match kind {
+                        'p' => cond.prescribed.push(Prescribed::Value {
+                            dof: nd.pos + c,
+                            base: system.x0[nd.pos + c],
+                            f: f.clone(),
+                        }),
+                        't' => cond.prescribed.push(Prescribed::Value {
+                            dof: nd.tan + c,
+                            base: system.x0[nd.tan + c],
+                            f: f.clone(),
+                        }),
+                        _ => match nd.rot {
+                            Some((_, slot)) => cond.prescribed.push(Prescribed::Rotation {
+                                slot,
+                                comp: c,
+                                f: f.clone(),
+                            }),
+                            None => {
+                                return Err(BeamError::config(
+                                    format!("{e}.dofs"),
+                                    format!(
+                                        "'{dof}': torsion-free beams have no rotation DoFs"
+                                    ),
+                                ))
+                            }
+                        },
+                    }
+                }
+            }
+        }
+        for (k, l) in b.loads.iter().enumerate() {
+            let e = format!("{entry}.loads[{k}]");
+            match l {
+                LoadConfig::PointForce {
+                    node,
+                    force,
+                    function,
+                } => {
+                    let nr = nodes.resolve(node, &e)?;
+                    cond.point_forces.push(PointForce {
+                        node: system.beams[nr.beam].nodes[nr.node],
+                        force: *force,
+                        f: func(function, &e)?,
+                    });
+                }
+                LoadConfig::PointMoment {
+                    node,
+                    moment,
+                    function,
+                } => {
+                    let nr = nodes.resolve(node, &e)?;
+                    cond.point_moments.push(PointMoment {
+                        node: system.beams[nr.beam].nodes[nr.node],
+                        moment: *moment,
+                        f: func(function, &e)?,
+                    });
+                }
+                LoadConfig::LineLoad { q, function } => {
+                    let elements = beam_ids
+                        .iter()
+                        .flat_map(|&bi| system.beams[bi].elements.clone())
+                        .collect();
+                    cond.line_loads.push(LineLoad {
+                        elements,
+                        q: *q,
+                        f: func(function, &e)?,
+                    });
+                }
+            }
+        }
+        if let Some(r) = &b.rigid_rotation {
+            let axis = unit(&format!("{entry}.rigidRotation"), "axis", r.axis)?;
+            cond.rigid.push(RigidRotation {
+                beams: beam_ids.clone(),
+                centre: r.centre,
+                axis,
+                omega: r.omega.build(&format!("{entry}.rigidRotation.omega"))?,
+            });
+        }
+    }
+    if cfg.gravity != [0.0; 3] {
+        for (bi, b) in system.beams.iter().enumerate() {
+            let _ = bi;
+            let q = rot::scalef(cfg.gravity, b.props.rho_a);
+            cond.line_loads.push(LineLoad {
+                elements: b.elements.clone().collect(),
+                q,
+                f: default_load_factor(analysis),
+            });
+        }
+    }
+    Ok(cond)
+}
+
+/// The contact model, if `contact` is given.
+fn contact_model(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&str, BeamNodes>) -> Result<Option<super::contact::BeamContact>, BeamError> {
+    let Some(c) = &cfg.contact else { return Ok(None) };
+    positive("contact", "penalty", c.penalty)?;
+    let n_gp = c.gauss_points.unwrap_or(5);
+    if !(1..=20).contains(&n_gp) {
+        return Err(BeamError::config(
+            "contact.gaussPoints",
+            format!("must lie in 1..20 (got {n_gp})"),
+        ));
+    }
+    if c.gauss_points.is_some() && c.formulation == ContactFormulationName::PointToPoint {
+        return Err(BeamError::config(
+            "contact.gaussPoints",
+            "only used with 'formulation gaussPointToSegment'",
+        ));
+    }
+    let names: Vec<String> = match &c.beams {
+        Some(list) => {
+            for (k, n) in list.iter().enumerate() {
+                find_beam(cfg, index, n, &format!("contact.beams[{k}]"))?;
+            }
+            list.clone()
+        }
+        None => cfg.beams.keys().cloned().collect(),
+    };
+    let nb = system.beams.len();
+    let mut body = vec![None; nb];
+    let mut radius = vec![0.0; nb];
+    for (k, (name, b)) in cfg.beams.iter().enumerate() {
+        if !names.contains(name) {
+            continue;
+        }
+        let s = &b.section;
+        let r = s
+            .radius
+            .or_else(|| s.area.map(|a| (a / std::f64::consts::PI).sqrt()))
+            .unwrap_or(0.0);
+        let nodes = &index[name.as_str()];
+        for bi in nodes.first..nodes.first + nodes.segments {
+            body[bi] = Some(k);
+            radius[bi] = r;
+        }
+    }
+    Ok(Some(super::contact::BeamContact::new(
+        system,
+        match c.formulation {
+            ContactFormulationName::PointToPoint => {
+                super::contact::ContactParams::point_to_point(c.penalty)
+            }
+            ContactFormulationName::GaussPointToSegment => {
+                super::contact::ContactParams::gauss_point_to_segment(c.penalty, n_gp)
+            }
+        },
+        body,
+        radius,
+    )))
+}
+
+/// The named node monitors.
+fn read_monitors(cfg: &BeamProperties, index: &BTreeMap<&str, BeamNodes>) -> Result<Vec<Monitor>, BeamError> {
+    let mut monitors = Vec::new();
+    for (name, m) in &cfg.monitors {
+        let e = format!("monitors.{name}");
+        let node = find_beam(cfg, index, &m.beam, &e)?.resolve(&m.node, &e)?;
+        monitors.push(Monitor {
+            name: name.clone(),
+            node,
+            quantity: m.quantity,
+        });
+    }
+    Ok(monitors)
+}
+
 impl BeamModel {
     /// Validates the input and builds the system with its conditions.
     pub fn from_config(cfg: &BeamProperties) -> Result<BeamModel, BeamError> {
-        let analysis = match cfg.analysis {
-            AnalysisConfig::Static { steps, end_time } => {
-                if steps == 0 {
-                    return Err(BeamError::config("analysis.steps", "must be >= 1"));
-                }
-                positive("analysis", "endTime", end_time)?;
-                Analysis::Static { steps, end_time }
-            }
-            AnalysisConfig::Dynamic {
-                dt,
-                end_time,
-                rho_inf,
-            } => {
-                positive("analysis", "dt", dt)?;
-                positive("analysis", "endTime", end_time)?;
-                if !(0.0..=1.0).contains(&rho_inf) {
-                    return Err(BeamError::config(
-                        "analysis.rhoInf",
-                        format!("must lie in [0, 1] (got {rho_inf})"),
-                    ));
-                }
-                Analysis::Dynamic { dt, end_time }
-            }
-        };
-        let rho_inf = match cfg.analysis {
-            AnalysisConfig::Dynamic { rho_inf, .. } => rho_inf,
-            _ => 1.0,
-        };
-        if cfg.beams.is_empty() {
-            return Err(BeamError::config("beams", "no beams defined"));
-        }
-        let mut specs: Vec<BeamSpec> = Vec::new();
-        let mut joints: Vec<Joint> = Vec::new();
-        let mut index: BTreeMap<&str, BeamNodes> = BTreeMap::new();
-        for (name, b) in &cfg.beams {
-            let entry = format!("beams.{name}");
-            let element = match b.element {
-                ElementName::TorsionFree => ElementType::TorsionFree,
-                ElementName::SimoReissner => ElementType::SimoReissner,
-            };
-            let props = b.props(&entry)?;
-            let (s, inner) = b.specs(name, &entry, element, props)?;
-            let first = specs.len();
-            let per_segment = s[0].nodes.len();
-            for (a, c) in inner {
-                let kind = if element == ElementType::SimoReissner {
-                    JointKind::Rigid
-                } else {
-                    JointKind::PositionTangent
-                };
-                joints.push(Joint {
-                    a: NodeRef {
-                        beam: first + a,
-                        node: per_segment - 1,
-                    },
-                    b: NodeRef {
-                        beam: first + c,
-                        node: 0,
-                    },
-                    kind,
-                });
-            }
-            index.insert(
-                name,
-                BeamNodes {
-                    first,
-                    per_segment,
-                    segments: s.len(),
-                },
-            );
-            specs.extend(s);
-        }
-        let find = |name: &str, entry: &str| {
-            index.get(name).ok_or_else(|| {
-                BeamError::config(
-                    entry,
-                    format!(
-                        "unknown beam '{name}'; known: {}",
-                        cfg.beams.keys().cloned().collect::<Vec<_>>().join(", ")
-                    ),
-                )
-            })
-        };
-        for (k, j) in cfg.joints.iter().enumerate() {
-            let entry = format!("joints[{k}]");
-            let a = find(&j.beams[0], &entry)?.resolve(&j.nodes[0], &entry)?;
-            let b = find(&j.beams[1], &entry)?.resolve(&j.nodes[1], &entry)?;
-            let kind = match j.kind {
-                JointKindConfig::Rigid => JointKind::Rigid,
-                JointKindConfig::Position => JointKind::Position,
-                JointKindConfig::C1 => JointKind::PositionTangent,
-            };
-            joints.push(Joint { a, b, kind });
-        }
+        let (analysis, rho_inf) = read_analysis(cfg)?;
+        let (specs, mut joints, index) = read_beams(cfg)?;
+        read_joints(cfg, &index, &mut joints)?;
         let mut system = BeamSystem::new(&specs, &joints)?;
         system.gen_alpha = GenAlpha::new(rho_inf);
-        system.newton = NewtonParams {
-            max_iterations: cfg.newton.max_iterations,
-            residual_tol: cfg.newton.residual_tol,
-            increment_tol: cfg.newton.increment_tol,
-            max_line_search_cuts: cfg
-                .newton
-                .line_search_cuts
-                .unwrap_or(if cfg.contact.is_some() { 8 } else { 0 }),
-            ..NewtonParams::default()
-        };
-        let default_fn = || match analysis {
-            Analysis::Static { end_time, .. } => TimeFunction::ramp(end_time),
-            Analysis::Dynamic { .. } => TimeFunction::constant(1.0),
-        };
-        let func = |f: &Option<TimeFnConfig>, entry: &str| match f {
-            Some(f) => f.build(&format!("{entry}.function")),
-            None => Ok(default_fn()),
-        };
-        let mut cond = Conditions::default();
-        for (name, b) in &cfg.beams {
-            let entry = format!("beams.{name}");
-            let nodes = &index[name.as_str()];
-            let beam_ids: Vec<usize> = (nodes.first..nodes.first + nodes.segments).collect();
-            for (k, d) in b.dirichlet.iter().enumerate() {
-                let e = format!("{entry}.dirichlet[{k}]");
-                let nr = nodes.resolve(&d.node, &e)?;
-                let nd = system.beams[nr.beam].nodes[nr.node];
-                let f = match &d.value {
-                    Some(f) => f.build(&format!("{e}.value"))?,
-                    None => TimeFunction::constant(0.0),
-                };
-                for dof in &d.dofs {
-                    let comps: Vec<(char, usize)> = match dof.as_str() {
-                        "x" => vec![('p', 0)],
-                        "y" => vec![('p', 1)],
-                        "z" => vec![('p', 2)],
-                        "tx" => vec![('t', 0)],
-                        "ty" => vec![('t', 1)],
-                        "tz" => vec![('t', 2)],
-                        "rx" => vec![('r', 0)],
-                        "ry" => vec![('r', 1)],
-                        "rz" => vec![('r', 2)],
-                        "position" => (0..3).map(|c| ('p', c)).collect(),
-                        "tangent" => (0..3).map(|c| ('t', c)).collect(),
-                        "rotation" => (0..3).map(|c| ('r', c)).collect(),
-                        "clamp" => {
-                            let second = if nd.rot.is_some() { 'r' } else { 't' };
-                            (0..3).map(|c| ('p', c)).chain((0..3).map(|c| (second, c))).collect()
-                        }
-                        other => return Err(BeamError::config(format!("{e}.dofs"), format!("unknown component '{other}'; use x y z tx ty tz rx ry rz position tangent rotation clamp"))),
-                    };
-                    for (kind, c) in comps {
-                        match kind {
-                            'p' => cond.prescribed.push(Prescribed::Value {
-                                dof: nd.pos + c,
-                                base: system.x0[nd.pos + c],
-                                f: f.clone(),
-                            }),
-                            't' => cond.prescribed.push(Prescribed::Value {
-                                dof: nd.tan + c,
-                                base: system.x0[nd.tan + c],
-                                f: f.clone(),
-                            }),
-                            _ => match nd.rot {
-                                Some((_, slot)) => cond.prescribed.push(Prescribed::Rotation {
-                                    slot,
-                                    comp: c,
-                                    f: f.clone(),
-                                }),
-                                None => {
-                                    return Err(BeamError::config(
-                                        format!("{e}.dofs"),
-                                        format!(
-                                            "'{dof}': torsion-free beams have no rotation DoFs"
-                                        ),
-                                    ))
-                                }
-                            },
-                        }
-                    }
-                }
-            }
-            for (k, l) in b.loads.iter().enumerate() {
-                let e = format!("{entry}.loads[{k}]");
-                match l {
-                    LoadConfig::PointForce {
-                        node,
-                        force,
-                        function,
-                    } => {
-                        let nr = nodes.resolve(node, &e)?;
-                        cond.point_forces.push(PointForce {
-                            node: system.beams[nr.beam].nodes[nr.node],
-                            force: *force,
-                            f: func(function, &e)?,
-                        });
-                    }
-                    LoadConfig::PointMoment {
-                        node,
-                        moment,
-                        function,
-                    } => {
-                        let nr = nodes.resolve(node, &e)?;
-                        cond.point_moments.push(PointMoment {
-                            node: system.beams[nr.beam].nodes[nr.node],
-                            moment: *moment,
-                            f: func(function, &e)?,
-                        });
-                    }
-                    LoadConfig::LineLoad { q, function } => {
-                        let elements = beam_ids
-                            .iter()
-                            .flat_map(|&bi| system.beams[bi].elements.clone())
-                            .collect();
-                        cond.line_loads.push(LineLoad {
-                            elements,
-                            q: *q,
-                            f: func(function, &e)?,
-                        });
-                    }
-                }
-            }
-            if let Some(r) = &b.rigid_rotation {
-                let axis = unit(&format!("{entry}.rigidRotation"), "axis", r.axis)?;
-                cond.rigid.push(RigidRotation {
-                    beams: beam_ids.clone(),
-                    centre: r.centre,
-                    axis,
-                    omega: r.omega.build(&format!("{entry}.rigidRotation.omega"))?,
-                });
-            }
-        }
-        if cfg.gravity != [0.0; 3] {
-            for (bi, b) in system.beams.iter().enumerate() {
-                let _ = bi;
-                let q = rot::scalef(cfg.gravity, b.props.rho_a);
-                cond.line_loads.push(LineLoad {
-                    elements: b.elements.clone().collect(),
-                    q,
-                    f: default_fn(),
-                });
-            }
-        }
+        system.newton = newton_params(cfg);
+        let cond = conditions(cfg, &system, &index, analysis)?;
         system.set_conditions(cond);
-        if let Some(c) = &cfg.contact {
-            positive("contact", "penalty", c.penalty)?;
-            let n_gp = c.gauss_points.unwrap_or(5);
-            if !(1..=20).contains(&n_gp) {
-                return Err(BeamError::config(
-                    "contact.gaussPoints",
-                    format!("must lie in 1..20 (got {n_gp})"),
-                ));
-            }
-            if c.gauss_points.is_some() && c.formulation == ContactFormulationName::PointToPoint {
-                return Err(BeamError::config(
-                    "contact.gaussPoints",
-                    "only used with 'formulation gaussPointToSegment'",
-                ));
-            }
-            let names: Vec<String> = match &c.beams {
-                Some(list) => {
-                    for (k, n) in list.iter().enumerate() {
-                        find(n, &format!("contact.beams[{k}]"))?;
-                    }
-                    list.clone()
-                }
-                None => cfg.beams.keys().cloned().collect(),
-            };
-            let nb = system.beams.len();
-            let mut body = vec![None; nb];
-            let mut radius = vec![0.0; nb];
-            for (k, (name, b)) in cfg.beams.iter().enumerate() {
-                if !names.contains(name) {
-                    continue;
-                }
-                let s = &b.section;
-                let r = s
-                    .radius
-                    .or_else(|| s.area.map(|a| (a / std::f64::consts::PI).sqrt()))
-                    .unwrap_or(0.0);
-                let nodes = &index[name.as_str()];
-                for bi in nodes.first..nodes.first + nodes.segments {
-                    body[bi] = Some(k);
-                    radius[bi] = r;
-                }
-            }
-            system.contact = Some(super::contact::BeamContact::new(
-                &system,
-                match c.formulation {
-                    ContactFormulationName::PointToPoint => {
-                        super::contact::ContactParams::point_to_point(c.penalty)
-                    }
-                    ContactFormulationName::GaussPointToSegment => {
-                        super::contact::ContactParams::gauss_point_to_segment(c.penalty, n_gp)
-                    }
-                },
-                body,
-                radius,
-            ));
-        }
-        let mut monitors = Vec::new();
-        for (name, m) in &cfg.monitors {
-            let e = format!("monitors.{name}");
-            let node = find(&m.beam, &e)?.resolve(&m.node, &e)?;
-            monitors.push(Monitor {
-                name: name.clone(),
-                node,
-                quantity: m.quantity,
-            });
-        }
+        system.contact = contact_model(cfg, &system, &index)?;
+        let monitors = read_monitors(cfg, &index)?;
         Ok(BeamModel {
             system,
             analysis,
