@@ -374,12 +374,9 @@ pub struct BeamSystem {
 impl BeamSystem {
     /// Numbers DoFs, builds elements and the initial state.
     pub fn new(specs: &[BeamSpec], joints: &[Joint]) -> Result<Self, BeamError> {
-        let mut dof_kind: Vec<DofKind> = Vec::new();
-        let mut n_slots = 0usize;
+        let mut num = Numbering::default();
         let mut beams: Vec<BeamInfo> = Vec::new();
         let mut elements: Vec<BeamElement> = Vec::new();
-        let mut x0: Vec<f64> = Vec::new();
-        let mut n_gp = 0usize;
         for (b, spec) in specs.iter().enumerate() {
             if spec.nodes.len() < 2 {
                 return Err(BeamError::config(
@@ -387,199 +384,15 @@ impl BeamSystem {
                     "a beam needs at least one element",
                 ));
             }
-            let sr = spec.element == ElementType::SimoReissner;
             let mut nodes: Vec<NodeDofs> = Vec::with_capacity(spec.nodes.len());
-            for (n, (p, t)) in spec.nodes.iter().enumerate() {
-                let here = NodeRef { beam: b, node: n };
-                // The node allocated later borrows the DoFs of the earlier one.
-                let earlier = |a: NodeRef, b: NodeRef| (a.beam, a.node) < (b.beam, b.node);
-                let joint = joints.iter().find_map(|j| {
-                    let (src, dst) = if earlier(j.a, j.b) {
-                        (j.a, j.b)
-                    } else {
-                        (j.b, j.a)
-                    };
-                    (dst == here).then_some(Joint {
-                        a: src,
-                        b: dst,
-                        kind: j.kind,
-                    })
-                });
-                let alloc = |kind: DofKind,
-                             vals: [f64; 3],
-                             dof_kind: &mut Vec<DofKind>,
-                             x0: &mut Vec<f64>| {
-                    let first = dof_kind.len();
-                    for c in 0..3 {
-                        dof_kind.push(match kind {
-                            DofKind::Translation => DofKind::Translation,
-                            DofKind::Rotation { slot, .. } => DofKind::Rotation { slot, comp: c },
-                        });
-                        x0.push(vals[c]);
-                    }
-                    first
-                };
-                let other = joint.map(|j| {
-                    let src = &beams[j.a.beam].nodes;
-                    (j.kind, src.get(j.a.node).copied())
-                });
-                let shared = match other {
-                    Some((kind, Some(src))) => Some((kind, src)),
-                    Some((_, None)) => {
-                        return Err(BeamError::config(
-                            &spec.name,
-                            "joint refers to a node that does not exist",
-                        ))
-                    }
-                    None => None,
-                };
-                if let Some((_, src)) = shared {
-                    let d: f64 = (0..3)
-                        .map(|i| (x0[src.pos + i] - p[i]).powi(2))
-                        .sum::<f64>()
-                        .sqrt();
-                    if d > 1e-9 * (1.0 + p.iter().map(|v| v.abs()).fold(0.0, f64::max)) {
-                        return Err(BeamError::config(
-                            &spec.name,
-                            format!("joint at node {n}: the joined nodes are {d:e} apart"),
-                        ));
-                    }
-                }
-                let pos = match shared {
-                    Some((_, src)) => src.pos,
-                    None => alloc(DofKind::Translation, *p, &mut dof_kind, &mut x0),
-                };
-                let tan = match shared {
-                    Some((JointKind::PositionTangent, src)) => src.tan,
-                    _ => alloc(DofKind::Translation, *t, &mut dof_kind, &mut x0),
-                };
-                let rot = if sr {
-                    match shared {
-                        Some((JointKind::Rigid, src)) if src.rot.is_some() => src.rot,
-                        Some((JointKind::Rigid, _)) => {
-                            return Err(BeamError::config(
-                                &spec.name,
-                                "a rigid joint needs Simo-Reissner beams on both sides",
-                            ))
-                        }
-                        _ => {
-                            let slot = n_slots;
-                            n_slots += 1;
-                            Some((
-                                alloc(
-                                    DofKind::Rotation { slot, comp: 0 },
-                                    [0.0; 3],
-                                    &mut dof_kind,
-                                    &mut x0,
-                                ),
-                                slot,
-                            ))
-                        }
-                    }
-                } else {
-                    None
-                };
-                nodes.push(NodeDofs { pos, tan, rot });
+            for n in 0..spec.nodes.len() {
+                let nd = number_node(spec, NodeRef { beam: b, node: n }, joints, &beams, &mut num)?;
+                nodes.push(nd);
             }
-            // Initial triads for SR.
-            let n_el = spec.nodes.len() - 1;
-            let triads = if sr {
-                Some(match &spec.triads {
-                    Some((tn, tm)) if tn.len() == n_el + 1 && tm.len() == n_el => {
-                        (tn.clone(), tm.clone())
-                    }
-                    Some(_) => {
-                        return Err(BeamError::config(
-                            &spec.name,
-                            "triads: expected one per node and one per element midpoint",
-                        ))
-                    }
-                    None => default_triads(&spec.nodes),
-                })
-            } else {
-                None
-            };
+            let triads = initial_triads(spec)?;
             let first_el = elements.len();
-            for e in 0..n_el {
-                let (p1, t1) = spec.nodes[e];
-                let (p2, t2) = spec.nodes[e + 1];
-                let l = centreline::reference_length(p1, t1, p2, t2);
-                if l.is_nan() || l <= 0.0 || l.is_infinite() {
-                    return Err(BeamError::config(
-                        &spec.name,
-                        format!("element {e} has zero length"),
-                    ));
-                }
-                let v = |a: [f64; 3]| nalgebra::Vector3::new(a[0], a[1], a[2]);
-                let reference = HermiteElement {
-                    d1: v(p1),
-                    t1: v(t1),
-                    d2: v(p2),
-                    t2: v(t2),
-                    length: l,
-                };
-                let (na, nb) = (nodes[e], nodes[e + 1]);
-                let mut dofs: Vec<usize> = Vec::with_capacity(SR_DOFS);
-                for nd in [na, nb] {
-                    for c in 0..3 {
-                        dofs.push(nd.pos + c);
-                    }
-                    for c in 0..3 {
-                        dofs.push(nd.tan + c);
-                    }
-                }
-                let mass = centreline::mass_matrix(&reference, spec.props.rho_a);
-                let p = spec.props;
-                let (kind, slots, gp_offset) = if let Some((tn, tm)) = &triads {
-                    let mid_slot = n_slots;
-                    n_slots += 1;
-                    let mid_dof = {
-                        let first = dof_kind.len();
-                        for c in 0..3 {
-                            dof_kind.push(DofKind::Rotation {
-                                slot: mid_slot,
-                                comp: c,
-                            });
-                            x0.push(0.0);
-                        }
-                        first
-                    };
-                    let (ra, rb) = (na.rot.expect("SR node"), nb.rot.expect("SR node"));
-                    for first in [ra.0, rb.0, mid_dof] {
-                        for c in 0..3 {
-                            dofs.push(first + c);
-                        }
-                    }
-                    let section = SrSection {
-                        c_f: [p.ea, p.ga[0], p.ga[1]],
-                        c_m: [p.git, p.ei[0], p.ei[1]],
-                        c_rho: p.rho_i,
-                    };
-                    let el = SrElement::new(reference, section, [tn[e], tn[e + 1], tm[e]]);
-                    let off = n_gp;
-                    n_gp += el.n_inertia_points();
-                    (ElementKind::Sr(el), [ra.1, rb.1, mid_slot], off)
-                } else {
-                    (
-                        ElementKind::Tf(TfElement::new(
-                            reference,
-                            TfStiffness {
-                                ea: p.ea,
-                                ei: p.ei[0],
-                            },
-                        )),
-                        [usize::MAX; 3],
-                        0,
-                    )
-                };
-                elements.push(BeamElement {
-                    beam: b,
-                    kind,
-                    dofs,
-                    slots,
-                    mass,
-                    gp_offset,
-                });
+            for e in 0..spec.nodes.len() - 1 {
+                elements.push(build_element(spec, b, e, &nodes, triads.as_ref(), &mut num)?);
             }
             beams.push(BeamInfo {
                 name: spec.name.clone(),
@@ -589,43 +402,9 @@ impl BeamSystem {
                 elements: first_el..elements.len(),
             });
         }
-        let n = dof_kind.len();
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for b in &beams {
-            for nd in &b.nodes {
-                for i in 0..3 {
-                    lo[i] = lo[i].min(x0[nd.pos + i]);
-                    hi[i] = hi[i].max(x0[nd.pos + i]);
-                }
-            }
-        }
-        let size = (0..3)
-            .map(|i| hi[i] - lo[i])
-            .fold(0.0, f64::max)
-            .max(1e-300);
-        let mut state = BeamState {
-            time: 0.0,
-            step: 0,
-            x: x0
-                .iter()
-                .zip(&dof_kind)
-                .map(|(v, k)| if *k == DofKind::Translation { *v } else { 0.0 })
-                .collect(),
-            v: vec![0.0; n],
-            vdot: vec![0.0; n],
-            a: vec![0.0; n],
-            rot: vec![[1.0, 0.0, 0.0, 0.0]; n_slots],
-            gp: vec![
-                GpRotState {
-                    q: [1.0, 0.0, 0.0, 0.0],
-                    w: [0.0; 3],
-                    wdot: [0.0; 3],
-                    a: [0.0; 3]
-                };
-                n_gp
-            ],
-        };
+        let size = model_size(&beams, &num.x0);
+        let Numbering { dof_kind, x0, n_slots, n_gp } = num;
+        let mut state = initial_state(&dof_kind, &x0, n_slots, n_gp);
         let mut sys = BeamSystem {
             beams,
             elements,
@@ -1575,6 +1354,255 @@ impl ContactBeams for BeamSystem {
     }
     fn element_centreline_dofs(&self, e: usize) -> [usize; 12] {
         BeamSystem::element_centreline_dofs(self, e)
+    }
+}
+
+/// The DoF numbering while a system is built: the kinds and reference
+/// values of the DoFs so far, and the rotation slots and SR inertia points
+/// allocated.
+#[derive(Default)]
+struct Numbering {
+    dof_kind: Vec<DofKind>,
+    x0: Vec<f64>,
+    n_slots: usize,
+    n_gp: usize,
+}
+
+impl Numbering {
+    /// Three DoFs of `kind` (components 0, 1, 2) with reference values
+    /// `vals`; returns the first.
+    fn alloc(&mut self, kind: DofKind, vals: [f64; 3]) -> usize {
+        let first = self.dof_kind.len();
+        for c in 0..3 {
+            self.dof_kind.push(match kind {
+                DofKind::Translation => DofKind::Translation,
+                DofKind::Rotation { slot, .. } => DofKind::Rotation { slot, comp: c },
+            });
+            self.x0.push(vals[c]);
+        }
+        first
+    }
+
+    /// A new rotation slot.
+    fn slot(&mut self) -> usize {
+        self.n_slots += 1;
+        self.n_slots - 1
+    }
+}
+
+/// The DoFs of node `here` of `spec`: new ones, or those of an earlier
+/// node it is jointed to (position; tangent for a C1 joint; rotation for a
+/// rigid one), after checking that the joined nodes coincide.
+fn number_node(spec: &BeamSpec, here: NodeRef, joints: &[Joint], beams: &[BeamInfo], num: &mut Numbering) -> Result<NodeDofs, BeamError> {
+    let (n, (p, t)) = (here.node, &spec.nodes[here.node]);
+    let sr = spec.element == ElementType::SimoReissner;
+    // The node allocated later borrows the DoFs of the earlier one.
+    let earlier = |a: NodeRef, b: NodeRef| (a.beam, a.node) < (b.beam, b.node);
+    let joint = joints.iter().find_map(|j| {
+        let (src, dst) = if earlier(j.a, j.b) {
+            (j.a, j.b)
+        } else {
+            (j.b, j.a)
+        };
+        (dst == here).then_some(Joint {
+            a: src,
+            b: dst,
+            kind: j.kind,
+        })
+    });
+    let other = joint.map(|j| {
+        let src = &beams[j.a.beam].nodes;
+        (j.kind, src.get(j.a.node).copied())
+    });
+    let shared = match other {
+        Some((kind, Some(src))) => Some((kind, src)),
+        Some((_, None)) => {
+            return Err(BeamError::config(
+                &spec.name,
+                "joint refers to a node that does not exist",
+            ))
+        }
+        None => None,
+    };
+    if let Some((_, src)) = shared {
+        let d: f64 = (0..3)
+            .map(|i| (num.x0[src.pos + i] - p[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if d > 1e-9 * (1.0 + p.iter().map(|v| v.abs()).fold(0.0, f64::max)) {
+            return Err(BeamError::config(
+                &spec.name,
+                format!("joint at node {n}: the joined nodes are {d:e} apart"),
+            ));
+        }
+    }
+    let pos = match shared {
+        Some((_, src)) => src.pos,
+        None => num.alloc(DofKind::Translation, *p),
+    };
+    let tan = match shared {
+        Some((JointKind::PositionTangent, src)) => src.tan,
+        _ => num.alloc(DofKind::Translation, *t),
+    };
+    let rot = if sr {
+        match shared {
+            Some((JointKind::Rigid, src)) if src.rot.is_some() => src.rot,
+            Some((JointKind::Rigid, _)) => {
+                return Err(BeamError::config(
+                    &spec.name,
+                    "a rigid joint needs Simo-Reissner beams on both sides",
+                ))
+            }
+            _ => {
+                let slot = num.slot();
+                Some((num.alloc(DofKind::Rotation { slot, comp: 0 }, [0.0; 3]), slot))
+            }
+        }
+    } else {
+        None
+    };
+    Ok(NodeDofs { pos, tan, rot })
+}
+
+/// The initial triads of an SR beam (given or by default), `None` for TF.
+fn initial_triads(spec: &BeamSpec) -> Result<Option<Triads>, BeamError> {
+    let sr = spec.element == ElementType::SimoReissner;
+    let n_el = spec.nodes.len() - 1;
+    Ok(if sr {
+        Some(match &spec.triads {
+            Some((tn, tm)) if tn.len() == n_el + 1 && tm.len() == n_el => {
+                (tn.clone(), tm.clone())
+            }
+            Some(_) => {
+                return Err(BeamError::config(
+                    &spec.name,
+                    "triads: expected one per node and one per element midpoint",
+                ))
+            }
+            None => default_triads(&spec.nodes),
+        })
+    } else {
+        None
+    })
+}
+
+/// Element `e` of beam `b` on the numbered `nodes`: its reference
+/// geometry, DoFs (12 centreline, then 9 rotation for SR with a new
+/// midpoint slot), mass matrix and formulation.
+fn build_element(spec: &BeamSpec, b: usize, e: usize, nodes: &[NodeDofs], triads: Option<&Triads>, num: &mut Numbering) -> Result<BeamElement, BeamError> {
+    let (p1, t1) = spec.nodes[e];
+    let (p2, t2) = spec.nodes[e + 1];
+    let l = centreline::reference_length(p1, t1, p2, t2);
+    if l.is_nan() || l <= 0.0 || l.is_infinite() {
+        return Err(BeamError::config(
+            &spec.name,
+            format!("element {e} has zero length"),
+        ));
+    }
+    let v = |a: [f64; 3]| nalgebra::Vector3::new(a[0], a[1], a[2]);
+    let reference = HermiteElement {
+        d1: v(p1),
+        t1: v(t1),
+        d2: v(p2),
+        t2: v(t2),
+        length: l,
+    };
+    let (na, nb) = (nodes[e], nodes[e + 1]);
+    let mut dofs: Vec<usize> = Vec::with_capacity(SR_DOFS);
+    for nd in [na, nb] {
+        for c in 0..3 {
+            dofs.push(nd.pos + c);
+        }
+        for c in 0..3 {
+            dofs.push(nd.tan + c);
+        }
+    }
+    let mass = centreline::mass_matrix(&reference, spec.props.rho_a);
+    let p = spec.props;
+    let (kind, slots, gp_offset) = if let Some((tn, tm)) = triads {
+        let mid_slot = num.slot();
+        let mid_dof = num.alloc(DofKind::Rotation { slot: mid_slot, comp: 0 }, [0.0; 3]);
+        let (ra, rb) = (na.rot.expect("SR node"), nb.rot.expect("SR node"));
+        for first in [ra.0, rb.0, mid_dof] {
+            for c in 0..3 {
+                dofs.push(first + c);
+            }
+        }
+        let section = SrSection {
+            c_f: [p.ea, p.ga[0], p.ga[1]],
+            c_m: [p.git, p.ei[0], p.ei[1]],
+            c_rho: p.rho_i,
+        };
+        let el = SrElement::new(reference, section, [tn[e], tn[e + 1], tm[e]]);
+        let off = num.n_gp;
+        num.n_gp += el.n_inertia_points();
+        (ElementKind::Sr(el), [ra.1, rb.1, mid_slot], off)
+    } else {
+        (
+            ElementKind::Tf(TfElement::new(
+                reference,
+                TfStiffness {
+                    ea: p.ea,
+                    ei: p.ei[0],
+                },
+            )),
+            [usize::MAX; 3],
+            0,
+        )
+    };
+    Ok(BeamElement {
+        beam: b,
+        kind,
+        dofs,
+        slots,
+        mass,
+        gp_offset,
+    })
+}
+
+/// The largest extent of the reference node positions (the scale of
+/// translational increments).
+fn model_size(beams: &[BeamInfo], x0: &[f64]) -> f64 {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for b in beams {
+        for nd in &b.nodes {
+            for i in 0..3 {
+                lo[i] = lo[i].min(x0[nd.pos + i]);
+                hi[i] = hi[i].max(x0[nd.pos + i]);
+            }
+        }
+    }
+    (0..3)
+        .map(|i| hi[i] - lo[i])
+        .fold(0.0, f64::max)
+        .max(1e-300)
+}
+
+/// The stress-free state at rest: reference translations, identity rotations.
+fn initial_state(dof_kind: &[DofKind], x0: &[f64], n_slots: usize, n_gp: usize) -> BeamState {
+    let n = dof_kind.len();
+    BeamState {
+        time: 0.0,
+        step: 0,
+        x: x0
+            .iter()
+            .zip(dof_kind)
+            .map(|(v, k)| if *k == DofKind::Translation { *v } else { 0.0 })
+            .collect(),
+        v: vec![0.0; n],
+        vdot: vec![0.0; n],
+        a: vec![0.0; n],
+        rot: vec![[1.0, 0.0, 0.0, 0.0]; n_slots],
+        gp: vec![
+            GpRotState {
+                q: [1.0, 0.0, 0.0, 0.0],
+                w: [0.0; 3],
+                wdot: [0.0; 3],
+                a: [0.0; 3]
+            };
+            n_gp
+        ],
     }
 }
 
