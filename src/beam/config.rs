@@ -783,9 +783,13 @@ fn read_analysis(cfg: &BeamProperties) -> Result<(Analysis, f64), BeamError> {
     Ok((analysis, rho_inf))
 }
 
+/// The specs of all beams, the joints at polyline corners, and the node
+/// index of every configured beam by name.
+type ReadBeams<'a> = (Vec<BeamSpec>, Vec<Joint>, BTreeMap<&'a str, BeamNodes>);
+
 /// The beams as specs (a polyline beam gives one spec per segment, joined
 /// at its inner corners) and the node index of every configured beam.
-fn read_beams(cfg: &BeamProperties) -> Result<(Vec<BeamSpec>, Vec<Joint>, BTreeMap<&str, BeamNodes>), BeamError> {
+fn read_beams(cfg: &BeamProperties) -> Result<ReadBeams<'_>, BeamError> {
     if cfg.beams.is_empty() {
         return Err(BeamError::config("beams", "no beams defined"));
     }
