@@ -25,11 +25,13 @@ use faer::prelude::*;
 use faer::sparse::{SparseColMat, Triplet};
 
 use super::centreline::{self, Mat12};
+use super::contact::{BeamContact, ContactBeams};
+pub use super::external::External;
 use super::hermite::HermiteElement;
 use super::rotation::{self as rot, Quat};
 use super::sr::{GpRotState, LieAlpha, SrElement, SrSection, SR_DOFS};
 use super::tf::{TfElement, TfStiffness};
-use super::timefn::TimeFunction;
+use crate::function::TimeFunction;
 use super::BeamError;
 
 /// Which element formulation a beam uses.
@@ -323,27 +325,6 @@ pub struct Conditions {
     pub rigid: Vec<RigidRotation>,
 }
 
-/// Forces from outside the beam model (coupling, contact) for one Newton
-/// iteration, on global DoFs. The beam residual gets -force, the tangent
-/// -(d_force_d_x + c_vel * d_force_d_v).
-#[derive(Clone, Debug, Default)]
-pub struct External {
-    pub force: Vec<f64>,
-    /// (row, col, value) of d force / d x.
-    pub d_force_d_x: Vec<(usize, usize, f64)>,
-    /// (row, col, value) of d force / d v (e.g. -eps K_BB for a velocity penalty).
-    pub d_force_d_v: Vec<(usize, usize, f64)>,
-}
-
-impl External {
-    pub fn zeros(n: usize) -> Self {
-        External {
-            force: vec![0.0; n],
-            ..Default::default()
-        }
-    }
-}
-
 /// A hook called every Newton iteration with the system and the trial state.
 pub type ExternalHook<'a> = dyn FnMut(&BeamSystem, &BeamState, &mut External) + 'a;
 
@@ -384,7 +365,7 @@ pub struct BeamSystem {
     /// Size of the model (max bounding box extent), the increment scale.
     pub size: f64,
     /// Beam-to-beam contact (`None`: no contact search at all).
-    pub contact: Option<super::contact::BeamContact>,
+    pub contact: Option<BeamContact>,
     state: BeamState,
     free: Vec<Option<usize>>,
     n_free: usize,
@@ -393,12 +374,9 @@ pub struct BeamSystem {
 impl BeamSystem {
     /// Numbers DoFs, builds elements and the initial state.
     pub fn new(specs: &[BeamSpec], joints: &[Joint]) -> Result<Self, BeamError> {
-        let mut dof_kind: Vec<DofKind> = Vec::new();
-        let mut n_slots = 0usize;
+        let mut num = Numbering::default();
         let mut beams: Vec<BeamInfo> = Vec::new();
         let mut elements: Vec<BeamElement> = Vec::new();
-        let mut x0: Vec<f64> = Vec::new();
-        let mut n_gp = 0usize;
         for (b, spec) in specs.iter().enumerate() {
             if spec.nodes.len() < 2 {
                 return Err(BeamError::config(
@@ -406,199 +384,15 @@ impl BeamSystem {
                     "a beam needs at least one element",
                 ));
             }
-            let sr = spec.element == ElementType::SimoReissner;
             let mut nodes: Vec<NodeDofs> = Vec::with_capacity(spec.nodes.len());
-            for (n, (p, t)) in spec.nodes.iter().enumerate() {
-                let here = NodeRef { beam: b, node: n };
-                // The node allocated later borrows the DoFs of the earlier one.
-                let earlier = |a: NodeRef, b: NodeRef| (a.beam, a.node) < (b.beam, b.node);
-                let joint = joints.iter().find_map(|j| {
-                    let (src, dst) = if earlier(j.a, j.b) {
-                        (j.a, j.b)
-                    } else {
-                        (j.b, j.a)
-                    };
-                    (dst == here).then_some(Joint {
-                        a: src,
-                        b: dst,
-                        kind: j.kind,
-                    })
-                });
-                let alloc = |kind: DofKind,
-                             vals: [f64; 3],
-                             dof_kind: &mut Vec<DofKind>,
-                             x0: &mut Vec<f64>| {
-                    let first = dof_kind.len();
-                    for c in 0..3 {
-                        dof_kind.push(match kind {
-                            DofKind::Translation => DofKind::Translation,
-                            DofKind::Rotation { slot, .. } => DofKind::Rotation { slot, comp: c },
-                        });
-                        x0.push(vals[c]);
-                    }
-                    first
-                };
-                let other = joint.map(|j| {
-                    let src = &beams[j.a.beam].nodes;
-                    (j.kind, src.get(j.a.node).copied())
-                });
-                let shared = match other {
-                    Some((kind, Some(src))) => Some((kind, src)),
-                    Some((_, None)) => {
-                        return Err(BeamError::config(
-                            &spec.name,
-                            "joint refers to a node that does not exist",
-                        ))
-                    }
-                    None => None,
-                };
-                if let Some((_, src)) = shared {
-                    let d: f64 = (0..3)
-                        .map(|i| (x0[src.pos + i] - p[i]).powi(2))
-                        .sum::<f64>()
-                        .sqrt();
-                    if d > 1e-9 * (1.0 + p.iter().map(|v| v.abs()).fold(0.0, f64::max)) {
-                        return Err(BeamError::config(
-                            &spec.name,
-                            format!("joint at node {n}: the joined nodes are {d:e} apart"),
-                        ));
-                    }
-                }
-                let pos = match shared {
-                    Some((_, src)) => src.pos,
-                    None => alloc(DofKind::Translation, *p, &mut dof_kind, &mut x0),
-                };
-                let tan = match shared {
-                    Some((JointKind::PositionTangent, src)) => src.tan,
-                    _ => alloc(DofKind::Translation, *t, &mut dof_kind, &mut x0),
-                };
-                let rot = if sr {
-                    match shared {
-                        Some((JointKind::Rigid, src)) if src.rot.is_some() => src.rot,
-                        Some((JointKind::Rigid, _)) => {
-                            return Err(BeamError::config(
-                                &spec.name,
-                                "a rigid joint needs Simo-Reissner beams on both sides",
-                            ))
-                        }
-                        _ => {
-                            let slot = n_slots;
-                            n_slots += 1;
-                            Some((
-                                alloc(
-                                    DofKind::Rotation { slot, comp: 0 },
-                                    [0.0; 3],
-                                    &mut dof_kind,
-                                    &mut x0,
-                                ),
-                                slot,
-                            ))
-                        }
-                    }
-                } else {
-                    None
-                };
-                nodes.push(NodeDofs { pos, tan, rot });
+            for n in 0..spec.nodes.len() {
+                let nd = number_node(spec, NodeRef { beam: b, node: n }, joints, &beams, &mut num)?;
+                nodes.push(nd);
             }
-            // Initial triads for SR.
-            let n_el = spec.nodes.len() - 1;
-            let triads = if sr {
-                Some(match &spec.triads {
-                    Some((tn, tm)) if tn.len() == n_el + 1 && tm.len() == n_el => {
-                        (tn.clone(), tm.clone())
-                    }
-                    Some(_) => {
-                        return Err(BeamError::config(
-                            &spec.name,
-                            "triads: expected one per node and one per element midpoint",
-                        ))
-                    }
-                    None => default_triads(&spec.nodes),
-                })
-            } else {
-                None
-            };
+            let triads = initial_triads(spec)?;
             let first_el = elements.len();
-            for e in 0..n_el {
-                let (p1, t1) = spec.nodes[e];
-                let (p2, t2) = spec.nodes[e + 1];
-                let l = centreline::reference_length(p1, t1, p2, t2);
-                if l.is_nan() || l <= 0.0 || l.is_infinite() {
-                    return Err(BeamError::config(
-                        &spec.name,
-                        format!("element {e} has zero length"),
-                    ));
-                }
-                let v = |a: [f64; 3]| nalgebra::Vector3::new(a[0], a[1], a[2]);
-                let reference = HermiteElement {
-                    d1: v(p1),
-                    t1: v(t1),
-                    d2: v(p2),
-                    t2: v(t2),
-                    length: l,
-                };
-                let (na, nb) = (nodes[e], nodes[e + 1]);
-                let mut dofs: Vec<usize> = Vec::with_capacity(SR_DOFS);
-                for nd in [na, nb] {
-                    for c in 0..3 {
-                        dofs.push(nd.pos + c);
-                    }
-                    for c in 0..3 {
-                        dofs.push(nd.tan + c);
-                    }
-                }
-                let mass = centreline::mass_matrix(&reference, spec.props.rho_a);
-                let p = spec.props;
-                let (kind, slots, gp_offset) = if let Some((tn, tm)) = &triads {
-                    let mid_slot = n_slots;
-                    n_slots += 1;
-                    let mid_dof = {
-                        let first = dof_kind.len();
-                        for c in 0..3 {
-                            dof_kind.push(DofKind::Rotation {
-                                slot: mid_slot,
-                                comp: c,
-                            });
-                            x0.push(0.0);
-                        }
-                        first
-                    };
-                    let (ra, rb) = (na.rot.expect("SR node"), nb.rot.expect("SR node"));
-                    for first in [ra.0, rb.0, mid_dof] {
-                        for c in 0..3 {
-                            dofs.push(first + c);
-                        }
-                    }
-                    let section = SrSection {
-                        c_f: [p.ea, p.ga[0], p.ga[1]],
-                        c_m: [p.git, p.ei[0], p.ei[1]],
-                        c_rho: p.rho_i,
-                    };
-                    let el = SrElement::new(reference, section, [tn[e], tn[e + 1], tm[e]]);
-                    let off = n_gp;
-                    n_gp += el.n_inertia_points();
-                    (ElementKind::Sr(el), [ra.1, rb.1, mid_slot], off)
-                } else {
-                    (
-                        ElementKind::Tf(TfElement::new(
-                            reference,
-                            TfStiffness {
-                                ea: p.ea,
-                                ei: p.ei[0],
-                            },
-                        )),
-                        [usize::MAX; 3],
-                        0,
-                    )
-                };
-                elements.push(BeamElement {
-                    beam: b,
-                    kind,
-                    dofs,
-                    slots,
-                    mass,
-                    gp_offset,
-                });
+            for e in 0..spec.nodes.len() - 1 {
+                elements.push(build_element(spec, b, e, &nodes, triads.as_ref(), &mut num)?);
             }
             beams.push(BeamInfo {
                 name: spec.name.clone(),
@@ -608,43 +402,9 @@ impl BeamSystem {
                 elements: first_el..elements.len(),
             });
         }
-        let n = dof_kind.len();
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for b in &beams {
-            for nd in &b.nodes {
-                for i in 0..3 {
-                    lo[i] = lo[i].min(x0[nd.pos + i]);
-                    hi[i] = hi[i].max(x0[nd.pos + i]);
-                }
-            }
-        }
-        let size = (0..3)
-            .map(|i| hi[i] - lo[i])
-            .fold(0.0, f64::max)
-            .max(1e-300);
-        let mut state = BeamState {
-            time: 0.0,
-            step: 0,
-            x: x0
-                .iter()
-                .zip(&dof_kind)
-                .map(|(v, k)| if *k == DofKind::Translation { *v } else { 0.0 })
-                .collect(),
-            v: vec![0.0; n],
-            vdot: vec![0.0; n],
-            a: vec![0.0; n],
-            rot: vec![[1.0, 0.0, 0.0, 0.0]; n_slots],
-            gp: vec![
-                GpRotState {
-                    q: [1.0, 0.0, 0.0, 0.0],
-                    w: [0.0; 3],
-                    wdot: [0.0; 3],
-                    a: [0.0; 3]
-                };
-                n_gp
-            ],
-        };
+        let size = model_size(&beams, &num.x0);
+        let Numbering { dof_kind, x0, n_slots, n_gp } = num;
+        let mut state = initial_state(&dof_kind, &x0, n_slots, n_gp);
         let mut sys = BeamSystem {
             beams,
             elements,
@@ -861,7 +621,7 @@ impl BeamSystem {
     /// the Hermite fields) plus the SR rotational part.
     pub fn angular_momentum(&self, st: &BeamState) -> [f64; 3] {
         let mut h = [0.0; 3];
-        let (xs, ws) = super::quadrature::gauss(4);
+        let (xs, ws) = crate::quadrature::gauss_legendre(4);
         for (k, e) in self.elements.iter().enumerate() {
             let r = self.element_hermite(k, st);
             let v = self.element_hermite_velocity(k, st);
@@ -885,30 +645,30 @@ impl BeamSystem {
     }
 
     /// Potential of the dead point forces and line loads at time t: -f(t).x.
-    pub fn load_potential(&self, st: &BeamState, t: f64) -> f64 {
-        let f = self.dead_loads(t);
-        -f.iter().zip(&st.x).map(|(a, b)| a * b).sum::<f64>()
+    pub fn load_potential(&self, st: &BeamState, t: f64) -> Result<f64, BeamError> {
+        let f = self.dead_loads(t)?;
+        Ok(-f.iter().zip(&st.x).map(|(a, b)| a * b).sum::<f64>())
     }
 
     /// Dead (configuration-independent) external forces at time t.
-    fn dead_loads(&self, t: f64) -> Vec<f64> {
+    fn dead_loads(&self, t: f64) -> Result<Vec<f64>, BeamError> {
         let mut f = vec![0.0; self.n_dofs()];
-        for p in &self.conditions.point_forces {
-            let s = p.f.eval(t);
+        for (k, p) in self.conditions.point_forces.iter().enumerate() {
+            let s = factor(&p.f, t, || format!("point force {k}"))?;
             for i in 0..3 {
                 f[p.node.pos + i] += s * p.force[i];
             }
         }
-        for m in &self.conditions.point_moments {
+        for (k, m) in self.conditions.point_moments.iter().enumerate() {
             if let Some((r, _)) = m.node.rot {
-                let s = m.f.eval(t);
+                let s = factor(&m.f, t, || format!("point moment {k}"))?;
                 for i in 0..3 {
                     f[r + i] += s * m.moment[i];
                 }
             }
         }
-        for l in &self.conditions.line_loads {
-            let s = l.f.eval(t);
+        for (k, l) in self.conditions.line_loads.iter().enumerate() {
+            let s = factor(&l.f, t, || format!("line load {k}"))?;
             for &e in &l.elements {
                 let el = &self.elements[e];
                 let fe =
@@ -918,7 +678,7 @@ impl BeamSystem {
                 }
             }
         }
-        f
+        Ok(f)
     }
 
     /// Residual and tangent (all DoFs) of state `st` at time `t`.
@@ -929,7 +689,7 @@ impl BeamSystem {
         t: f64,
         dynamic: Option<(&BeamState, f64)>,
         ext: Option<&External>,
-    ) -> Assembly {
+    ) -> Result<Assembly, BeamError> {
         use rayon::prelude::*;
         let n = self.n_dofs();
         let ga = self.gen_alpha;
@@ -1000,15 +760,15 @@ impl BeamSystem {
                 }
             }
         }
-        for (i, f) in self.dead_loads(t).into_iter().enumerate() {
+        for (i, f) in self.dead_loads(t)?.into_iter().enumerate() {
             r[i] -= f;
         }
         // TF point moments: pseudo-force m x t / |t|^2 on the tangent DoFs.
-        for m in &self.conditions.point_moments {
+        for (k, m) in self.conditions.point_moments.iter().enumerate() {
             if m.node.rot.is_some() {
                 continue;
             }
-            let s = m.f.eval(t);
+            let s = factor(&m.f, t, || format!("point moment {k}"))?;
             let mm = [s * m.moment[0], s * m.moment[1], s * m.moment[2]];
             let d = m.node.tan;
             let tv = [st.x[d], st.x[d + 1], st.x[d + 2]];
@@ -1052,10 +812,10 @@ impl BeamSystem {
                 }
             }
         }
-        Assembly {
+        Ok(Assembly {
             residual: r,
             tangent: trip,
-        }
+        })
     }
 
     /// (v, vdot, a) at n+1 of all DoFs from the trial x (translational entries only).
@@ -1085,19 +845,22 @@ impl BeamSystem {
     }
 
     /// Sets prescribed DoFs of `st` to their values at time t (prev: values at the start of the step).
-    fn apply_prescribed(&self, st: &mut BeamState, prev_time: f64, t: f64) {
+    fn apply_prescribed(&self, st: &mut BeamState, prev_time: f64, t: f64) -> Result<(), BeamError> {
         // Rotation components: collect per slot.
         let mut per_slot: std::collections::BTreeMap<usize, Vec<(usize, &TimeFunction)>> =
             Default::default();
         for p in &self.conditions.prescribed {
             match p {
-                Prescribed::Value { dof, base, f } => st.x[*dof] = base + f.eval(t),
+                Prescribed::Value { dof, base, f } => {
+                    st.x[*dof] = base + factor(f, t, || format!("prescribed value of DoF {dof}"))?
+                }
                 Prescribed::Rotation { slot, comp, f } => {
                     per_slot.entry(*slot).or_default().push((*comp, f))
                 }
             }
         }
         for (slot, comps) in per_slot {
+            let what = |c: usize| format!("prescribed rotation component {c} of rotation slot {slot}");
             let mut all = [false; 3];
             for (c, _) in &comps {
                 all[*c] = true;
@@ -1105,19 +868,19 @@ impl BeamSystem {
             if all.iter().all(|x| *x) {
                 let mut psi = [0.0; 3];
                 for (c, f) in &comps {
-                    psi[*c] = f.eval(t);
+                    psi[*c] = factor(f, t, || what(*c))?;
                 }
                 st.rot[slot] = rot::qexp(psi);
             } else {
                 let mut d = [0.0; 3];
                 for (c, f) in &comps {
-                    d[*c] = f.eval(t) - f.eval(prev_time);
+                    d[*c] = factor(f, t, || what(*c))? - factor(f, prev_time, || what(*c))?;
                 }
                 st.rot[slot] = rot::qnormalize(rot::qmul(rot::qexp(d), st.rot[slot]));
             }
         }
-        for r in &self.conditions.rigid {
-            let angle = r.omega.integral(t);
+        for (k, r) in self.conditions.rigid.iter().enumerate() {
+            let angle = r.omega.integral(0.0, t).map_err(|source| rigid_error(k, source))?;
             let q = rot::qexp(rot::scalef(r.axis, angle));
             for &b in &r.beams {
                 for nd in &self.beams[b].nodes {
@@ -1143,13 +906,14 @@ impl BeamSystem {
                 }
             }
         }
+        Ok(())
     }
 
     /// Exact velocities/accelerations of rigidly rotating DoFs at time t.
-    fn apply_rigid_rates(&self, st: &mut BeamState, t: f64) {
-        for r in &self.conditions.rigid {
-            let w = r.omega.eval(t);
-            let wd = r.omega.derivative(t);
+    fn apply_rigid_rates(&self, st: &mut BeamState, t: f64) -> Result<(), BeamError> {
+        for (k, r) in self.conditions.rigid.iter().enumerate() {
+            let w = r.omega.eval(t).map_err(|source| rigid_error(k, source))?;
+            let wd = r.omega.derivative(t).map_err(|source| rigid_error(k, source))?;
             let om = rot::scalef(r.axis, w);
             let al = rot::scalef(r.axis, wd);
             for &b in &r.beams {
@@ -1166,6 +930,7 @@ impl BeamSystem {
                 }
             }
         }
+        Ok(())
     }
 
     fn free_norm(&self, r: &[f64]) -> f64 {
@@ -1216,7 +981,7 @@ impl BeamSystem {
     ) -> Result<BeamState, BeamError> {
         let mut st = prev.clone();
         st.time = t;
-        self.apply_prescribed(&mut st, prev.time, t);
+        self.apply_prescribed(&mut st, prev.time, t)?;
         *report = StepReport {
             time: t,
             ..Default::default()
@@ -1242,7 +1007,7 @@ impl BeamSystem {
                 }
             }
             hook(self, &st, &mut ext);
-            let asm = self.assemble(&st, t, dynamic.map(|h| (prev, h)), Some(&ext));
+            let asm = self.assemble(&st, t, dynamic.map(|h| (prev, h)), Some(&ext))?;
             let rn = self.free_norm(&asm.residual);
             if let Some((base, delta, rb, alpha)) = &mut last {
                 // Backtracking on the residual norm: penalty contact
@@ -1382,6 +1147,7 @@ impl BeamSystem {
                     }
                     target = t;
                 }
+                Err(e @ BeamError::TimeFunction { .. }) => return Err(e),
                 Err(e) => {
                     halvings += 1;
                     if halvings > self.newton.max_halvings {
@@ -1408,7 +1174,7 @@ impl BeamSystem {
     /// centreline DoFs (rotational accelerations start at zero).
     pub fn initialize_accelerations(&mut self) -> Result<(), BeamError> {
         let t = self.state.time;
-        let asm = self.assemble(&self.state, t, None, None);
+        let asm = self.assemble(&self.state, t, None, None)?;
         let mut trip: Vec<(usize, usize, f64)> = Vec::new();
         for e in &self.elements {
             for i in 0..12 {
@@ -1447,7 +1213,7 @@ impl BeamSystem {
             }
         }
         let mut st = self.state.clone();
-        self.apply_rigid_rates(&mut st, t);
+        self.apply_rigid_rates(&mut st, t)?;
         self.state = st;
         Ok(())
     }
@@ -1462,29 +1228,30 @@ impl BeamSystem {
     /// kinematic update: the same state as [`step`](Self::step) (prescribed
     /// values, generalized-alpha rates of translations, rigid-motion rates)
     /// without assembling or solving. Returns false and does nothing when
-    /// some DoF is free.
-    pub fn step_prescribed(&mut self, h: f64) -> bool {
+    /// some DoF is free; on an error the state is unchanged.
+    pub fn step_prescribed(&mut self, h: f64) -> Result<bool, BeamError> {
         if self.n_free != 0 {
-            return false;
+            return Ok(false);
         }
         let prev = self.state.clone();
         let t = prev.time + h;
         let mut st = prev.clone();
         st.time = t;
-        self.apply_prescribed(&mut st, prev.time, t);
-        self.finish_step(&prev, st, h, t);
-        true
+        self.apply_prescribed(&mut st, prev.time, t)?;
+        self.finish_step(&prev, st, h, t)?;
+        Ok(true)
     }
 
     /// Completes a step from `prev` to the converged positions `st` at
     /// time t: generalized-alpha rates, rotational state at the inertia
     /// points, rigid-motion rates; `st` becomes the current state.
-    fn finish_step(&mut self, prev: &BeamState, st: BeamState, h: f64, t: f64) {
-        self.state = self.finished(prev, st, h, t);
+    fn finish_step(&mut self, prev: &BeamState, st: BeamState, h: f64, t: f64) -> Result<(), BeamError> {
+        self.state = self.finished(prev, st, h, t)?;
+        Ok(())
     }
 
     /// The state [`finish_step`](Self::finish_step) makes current.
-    fn finished(&self, prev: &BeamState, mut st: BeamState, h: f64, t: f64) -> BeamState {
+    fn finished(&self, prev: &BeamState, mut st: BeamState, h: f64, t: f64) -> Result<BeamState, BeamError> {
         let (v, vd, a) = self.accelerations(&st, prev, h);
         for i in 0..self.n_dofs() {
             if self.dof_kind[i] == DofKind::Translation {
@@ -1504,9 +1271,9 @@ impl BeamSystem {
                 );
             }
         }
-        self.apply_rigid_rates(&mut st, t);
+        self.apply_rigid_rates(&mut st, t)?;
         st.step = prev.step + 1;
-        st
+        Ok(st)
     }
 
     /// One generalized-alpha step of size h.
@@ -1555,8 +1322,9 @@ impl BeamSystem {
                 report.residuals = rep.residuals;
                 report.increments = rep.increments;
                 report.line_search_cuts += rep.line_search_cuts;
-                Ok(self.finished(prev, st, h, t))
+                self.finished(prev, st, h, t)
             }
+            Err(e @ BeamError::TimeFunction { .. }) => Err(e),
             Err(_) if depth < self.newton.max_halvings => {
                 report.halvings += 1;
                 let mid = self.substeps(prev, prev.time + 0.5 * h, depth + 1, hook, report)?;
@@ -1565,6 +1333,287 @@ impl BeamSystem {
             Err(e) => Err(e),
         }
     }
+}
+
+impl ContactBeams for BeamSystem {
+    type State = BeamState;
+    fn n_beams(&self) -> usize {
+        self.beams.len()
+    }
+    fn beam_elements(&self, b: usize) -> std::ops::Range<usize> {
+        self.beams[b].elements.clone()
+    }
+    fn element_beam(&self, e: usize) -> usize {
+        self.elements[e].beam
+    }
+    fn element_reference(&self, e: usize) -> &HermiteElement {
+        self.elements[e].reference()
+    }
+    fn element_hermite(&self, e: usize, st: &BeamState) -> HermiteElement {
+        BeamSystem::element_hermite(self, e, st)
+    }
+    fn element_centreline_dofs(&self, e: usize) -> [usize; 12] {
+        BeamSystem::element_centreline_dofs(self, e)
+    }
+}
+
+/// The DoF numbering while a system is built: the kinds and reference
+/// values of the DoFs so far, and the rotation slots and SR inertia points
+/// allocated.
+#[derive(Default)]
+struct Numbering {
+    dof_kind: Vec<DofKind>,
+    x0: Vec<f64>,
+    n_slots: usize,
+    n_gp: usize,
+}
+
+impl Numbering {
+    /// Three DoFs of `kind` (components 0, 1, 2) with reference values
+    /// `vals`; returns the first.
+    fn alloc(&mut self, kind: DofKind, vals: [f64; 3]) -> usize {
+        let first = self.dof_kind.len();
+        for c in 0..3 {
+            self.dof_kind.push(match kind {
+                DofKind::Translation => DofKind::Translation,
+                DofKind::Rotation { slot, .. } => DofKind::Rotation { slot, comp: c },
+            });
+            self.x0.push(vals[c]);
+        }
+        first
+    }
+
+    /// A new rotation slot.
+    fn slot(&mut self) -> usize {
+        self.n_slots += 1;
+        self.n_slots - 1
+    }
+}
+
+/// The DoFs of node `here` of `spec`: new ones, or those of an earlier
+/// node it is jointed to (position; tangent for a C1 joint; rotation for a
+/// rigid one), after checking that the joined nodes coincide.
+fn number_node(spec: &BeamSpec, here: NodeRef, joints: &[Joint], beams: &[BeamInfo], num: &mut Numbering) -> Result<NodeDofs, BeamError> {
+    let (n, (p, t)) = (here.node, &spec.nodes[here.node]);
+    let sr = spec.element == ElementType::SimoReissner;
+    // The node allocated later borrows the DoFs of the earlier one.
+    let earlier = |a: NodeRef, b: NodeRef| (a.beam, a.node) < (b.beam, b.node);
+    let joint = joints.iter().find_map(|j| {
+        let (src, dst) = if earlier(j.a, j.b) {
+            (j.a, j.b)
+        } else {
+            (j.b, j.a)
+        };
+        (dst == here).then_some(Joint {
+            a: src,
+            b: dst,
+            kind: j.kind,
+        })
+    });
+    let other = joint.map(|j| {
+        let src = &beams[j.a.beam].nodes;
+        (j.kind, src.get(j.a.node).copied())
+    });
+    let shared = match other {
+        Some((kind, Some(src))) => Some((kind, src)),
+        Some((_, None)) => {
+            return Err(BeamError::config(
+                &spec.name,
+                "joint refers to a node that does not exist",
+            ))
+        }
+        None => None,
+    };
+    if let Some((_, src)) = shared {
+        let d: f64 = (0..3)
+            .map(|i| (num.x0[src.pos + i] - p[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if d > 1e-9 * (1.0 + p.iter().map(|v| v.abs()).fold(0.0, f64::max)) {
+            return Err(BeamError::config(
+                &spec.name,
+                format!("joint at node {n}: the joined nodes are {d:e} apart"),
+            ));
+        }
+    }
+    let pos = match shared {
+        Some((_, src)) => src.pos,
+        None => num.alloc(DofKind::Translation, *p),
+    };
+    let tan = match shared {
+        Some((JointKind::PositionTangent, src)) => src.tan,
+        _ => num.alloc(DofKind::Translation, *t),
+    };
+    let rot = if sr {
+        match shared {
+            Some((JointKind::Rigid, src)) if src.rot.is_some() => src.rot,
+            Some((JointKind::Rigid, _)) => {
+                return Err(BeamError::config(
+                    &spec.name,
+                    "a rigid joint needs Simo-Reissner beams on both sides",
+                ))
+            }
+            _ => {
+                let slot = num.slot();
+                Some((num.alloc(DofKind::Rotation { slot, comp: 0 }, [0.0; 3]), slot))
+            }
+        }
+    } else {
+        None
+    };
+    Ok(NodeDofs { pos, tan, rot })
+}
+
+/// The initial triads of an SR beam (given or by default), `None` for TF.
+fn initial_triads(spec: &BeamSpec) -> Result<Option<Triads>, BeamError> {
+    let sr = spec.element == ElementType::SimoReissner;
+    let n_el = spec.nodes.len() - 1;
+    Ok(if sr {
+        Some(match &spec.triads {
+            Some((tn, tm)) if tn.len() == n_el + 1 && tm.len() == n_el => {
+                (tn.clone(), tm.clone())
+            }
+            Some(_) => {
+                return Err(BeamError::config(
+                    &spec.name,
+                    "triads: expected one per node and one per element midpoint",
+                ))
+            }
+            None => default_triads(&spec.nodes),
+        })
+    } else {
+        None
+    })
+}
+
+/// Element `e` of beam `b` on the numbered `nodes`: its reference
+/// geometry, DoFs (12 centreline, then 9 rotation for SR with a new
+/// midpoint slot), mass matrix and formulation.
+fn build_element(spec: &BeamSpec, b: usize, e: usize, nodes: &[NodeDofs], triads: Option<&Triads>, num: &mut Numbering) -> Result<BeamElement, BeamError> {
+    let (p1, t1) = spec.nodes[e];
+    let (p2, t2) = spec.nodes[e + 1];
+    let l = centreline::reference_length(p1, t1, p2, t2);
+    if l.is_nan() || l <= 0.0 || l.is_infinite() {
+        return Err(BeamError::config(
+            &spec.name,
+            format!("element {e} has zero length"),
+        ));
+    }
+    let v = |a: [f64; 3]| nalgebra::Vector3::new(a[0], a[1], a[2]);
+    let reference = HermiteElement {
+        d1: v(p1),
+        t1: v(t1),
+        d2: v(p2),
+        t2: v(t2),
+        length: l,
+    };
+    let (na, nb) = (nodes[e], nodes[e + 1]);
+    let mut dofs: Vec<usize> = Vec::with_capacity(SR_DOFS);
+    for nd in [na, nb] {
+        for c in 0..3 {
+            dofs.push(nd.pos + c);
+        }
+        for c in 0..3 {
+            dofs.push(nd.tan + c);
+        }
+    }
+    let mass = centreline::mass_matrix(&reference, spec.props.rho_a);
+    let p = spec.props;
+    let (kind, slots, gp_offset) = if let Some((tn, tm)) = triads {
+        let mid_slot = num.slot();
+        let mid_dof = num.alloc(DofKind::Rotation { slot: mid_slot, comp: 0 }, [0.0; 3]);
+        let (ra, rb) = (na.rot.expect("SR node"), nb.rot.expect("SR node"));
+        for first in [ra.0, rb.0, mid_dof] {
+            for c in 0..3 {
+                dofs.push(first + c);
+            }
+        }
+        let section = SrSection {
+            c_f: [p.ea, p.ga[0], p.ga[1]],
+            c_m: [p.git, p.ei[0], p.ei[1]],
+            c_rho: p.rho_i,
+        };
+        let el = SrElement::new(reference, section, [tn[e], tn[e + 1], tm[e]]);
+        let off = num.n_gp;
+        num.n_gp += el.n_inertia_points();
+        (ElementKind::Sr(el), [ra.1, rb.1, mid_slot], off)
+    } else {
+        (
+            ElementKind::Tf(TfElement::new(
+                reference,
+                TfStiffness {
+                    ea: p.ea,
+                    ei: p.ei[0],
+                },
+            )),
+            [usize::MAX; 3],
+            0,
+        )
+    };
+    Ok(BeamElement {
+        beam: b,
+        kind,
+        dofs,
+        slots,
+        mass,
+        gp_offset,
+    })
+}
+
+/// The largest extent of the reference node positions (the scale of
+/// translational increments).
+fn model_size(beams: &[BeamInfo], x0: &[f64]) -> f64 {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for b in beams {
+        for nd in &b.nodes {
+            for i in 0..3 {
+                lo[i] = lo[i].min(x0[nd.pos + i]);
+                hi[i] = hi[i].max(x0[nd.pos + i]);
+            }
+        }
+    }
+    (0..3)
+        .map(|i| hi[i] - lo[i])
+        .fold(0.0, f64::max)
+        .max(1e-300)
+}
+
+/// The stress-free state at rest: reference translations, identity rotations.
+fn initial_state(dof_kind: &[DofKind], x0: &[f64], n_slots: usize, n_gp: usize) -> BeamState {
+    let n = dof_kind.len();
+    BeamState {
+        time: 0.0,
+        step: 0,
+        x: x0
+            .iter()
+            .zip(dof_kind)
+            .map(|(v, k)| if *k == DofKind::Translation { *v } else { 0.0 })
+            .collect(),
+        v: vec![0.0; n],
+        vdot: vec![0.0; n],
+        a: vec![0.0; n],
+        rot: vec![[1.0, 0.0, 0.0, 0.0]; n_slots],
+        gp: vec![
+            GpRotState {
+                q: [1.0, 0.0, 0.0, 0.0],
+                w: [0.0; 3],
+                wdot: [0.0; 3],
+                a: [0.0; 3]
+            };
+            n_gp
+        ],
+    }
+}
+
+/// The value of a load or motion factor at t; `what` names what it drives.
+fn factor(f: &TimeFunction, t: f64, what: impl FnOnce() -> String) -> Result<f64, BeamError> {
+    f.eval(t).map_err(|source| BeamError::TimeFunction { what: what(), source })
+}
+
+/// The error of rigid rotation `k`'s angular velocity.
+fn rigid_error(k: usize, source: crate::function::TimeFunctionError) -> BeamError {
+    BeamError::TimeFunction { what: format!("angular velocity of rigid rotation {k}"), source }
 }
 
 /// Default SR triads: the smallest rotation from e1 to the nodal tangent at
@@ -1723,7 +1772,7 @@ mod tests {
         let (sys, prev, st, h) = mixed_system();
         let t = 0.3;
         let ext = external(&sys, &st, &prev, h);
-        let asm = sys.assemble(&st, t, Some((&prev, h)), Some(&ext));
+        let asm = sys.assemble(&st, t, Some((&prev, h)), Some(&ext)).unwrap();
         let n = sys.n_dofs();
         let mut k = vec![0.0; n * n];
         for &(i, j, v) in &asm.tangent {
@@ -1741,7 +1790,7 @@ mod tests {
                 }
             }
             let ext = external(&sys, &s, &prev, h);
-            sys.assemble(&s, t, Some((&prev, h)), Some(&ext)).residual
+            sys.assemble(&s, t, Some((&prev, h)), Some(&ext)).unwrap().residual
         };
         let scale = k.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for j in (0..n).filter(|&j| sys.is_free(j)) {
@@ -1822,7 +1871,7 @@ mod tests {
             triads: None,
         };
         let mut sys = BeamSystem::new(&[spec], &[]).unwrap();
-        let omega = TimeFunction::from_fn(|t| 2.0 + t);
+        let omega = TimeFunction::Polynomial(vec![(2.0, 0.0), (1.0, 1.0)]);
         sys.set_conditions(Conditions {
             rigid: vec![RigidRotation {
                 beams: vec![0],
@@ -1838,7 +1887,7 @@ mod tests {
         assert!(kin.is_fully_prescribed());
         for _ in 0..10 {
             sys.step(0.05).unwrap();
-            assert!(kin.step_prescribed(0.05));
+            assert!(kin.step_prescribed(0.05).unwrap());
         }
         let (a, b) = (sys.state(), kin.state());
         for (x, y) in [(&a.x, &b.x), (&a.v, &b.v), (&a.a, &b.a)] {
@@ -1886,7 +1935,7 @@ mod prescribed_rotation_tests {
         c.prescribed.push(Prescribed::Rotation {
             slot,
             comp: 2,
-            f: TimeFunction::from_fn(|t| std::f64::consts::PI * t),
+            f: TimeFunction::Polynomial(vec![(std::f64::consts::PI, 1.0)]),
         });
         sys.set_conditions(c);
         sys.run_static(8, 1.0).unwrap();
