@@ -91,27 +91,7 @@ impl GaussRule {
     /// The n-point Gauss–Legendre rule (exact for polynomials of degree
     /// 2n - 1); nodes ascending. `n` is clamped to at least 1.
     pub fn legendre(n: usize) -> GaussRule {
-        let n = n.max(1);
-        let mut points = vec![0.0; n];
-        let mut weights = vec![0.0; n];
-        for i in 0..n {
-            // Newton on P_n from the classical asymptotic guess.
-            let mut x = -(std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-            let mut dp = 1.0;
-            for _ in 0..100 {
-                let (p, d) = legendre_and_derivative(n, x);
-                dp = d;
-                let dx = p / d;
-                x -= dx;
-                if dx.abs() < 1e-16 {
-                    break;
-                }
-            }
-            let (_, d) = legendre_and_derivative(n, x);
-            dp = if d.is_finite() { d } else { dp };
-            points[i] = x;
-            weights[i] = 2.0 / ((1.0 - x * x) * dp * dp);
-        }
+        let (points, weights) = crate::quadrature::gauss_legendre(n.max(1));
         GaussRule { points, weights }
     }
 
@@ -131,20 +111,6 @@ impl GaussRule {
             .zip(self.weights.iter())
             .map(move |(&x, &w)| (m + h * x, h * w))
     }
-}
-
-/// P_n(x) and P_n'(x) by the three-term recurrence.
-fn legendre_and_derivative(n: usize, x: f64) -> (f64, f64) {
-    let (mut p0, mut p1) = (1.0, x);
-    for k in 2..=n {
-        let p2 = ((2 * k - 1) as f64 * x * p1 - (k - 1) as f64 * p0) / k as f64;
-        p0 = p1;
-        p1 = p2;
-    }
-    if n == 0 {
-        return (1.0, 0.0);
-    }
-    (p1, n as f64 * (x * p1 - p0) / (x * x - 1.0))
 }
 
 /// The arc length of r([a, b]) by adaptive Gauss–Legendre quadrature of
