@@ -1,11 +1,24 @@
 //! The fluid solver: setup once per mesh, then Newton per time step.
 //!
-//! A step reads as its stages: `begin_step` (start value, Dirichlet/slip
-//! data at t_{n+1} into the trial state), then per Newton iteration
-//! `assemble` (residual always, Jacobian when [`JacobianUpdate`] asks for a
-//! new one; parallel over element colours), `add_coupling`,
-//! `constrain_residual` / `constrain_matrix`, `linear.solve`, update;
-//! `accept_step` commits the trial state. [`StepProfile`] times each stage.
+//! Set-up ([`FluidSolver::new`]): parameters checked, boundary conditions
+//! turned into node roles (`Boundary::new`), the sparsity pattern and cell
+//! geometry built (`Layout::new`), the linear solver bound to the pattern
+//! (`JacobianCache::new`).
+//!
+//! A step (`newton`) reads as its stages: `start_value` (the accepted state
+//! or its extrapolation), `Boundary::impose` (Dirichlet/slip data at
+//! t_{n+1} into the trial state), the step's `StepPlan`, then per Newton
+//! iteration `refill_coupling`, `assemble_iterate` (`assemble`: residual
+//! always, Jacobian when [`JacobianUpdate`] asks for a new one, parallel
+//! over element colours; traction, `add_coupling`, constrained rows),
+//! `check_residual` and the residual test, `solve_correction`,
+//! `apply_update` and the update tests; `accept_step` commits the trial
+//! state. [`StepProfile`] times each stage.
+//!
+//! State by lifetime: per mesh `Boundary` and `Layout`; kept across steps
+//! while it serves `JacobianCache` (lagged Jacobian, factorisations,
+//! preconditioner); per step `StepPlan` and `Iterate`; per accepted step
+//! the accepted [`FluidState`] and `NewtonHistory` (extrapolation).
 //!
 //! Only the residual decides convergence, so a kept (lagged) Jacobian, a
 //! kept preconditioner or a loose linear tolerance change the cost of a
@@ -16,18 +29,21 @@ use std::time::Instant;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::bc::{FluidBcs, PressureReference, TimeFunction, VelocityBc, SLIP_CORNER_ANGLE_DEG};
-use super::element::{
-    element_kernel_with, gauss_points, ElementData, Geometry, KernelParams, GAUSS2,
-};
-use super::linear::{LinearSolver, LinearSolverKind};
+use super::bc::FluidBcs;
+use super::element::{element_kernel_with, gauss_points, ElementData, Geometry, KernelParams};
+use super::linear::{LinearSolver, LinearSolverKind, LinearStats};
 use super::sparse::{Pattern, SharedMut, NDOF};
 use super::FluidError;
 use crate::mesh::HexMesh;
 use rayon::prelude::*;
 
-// Restart support (history, reuse reset) lives in its own file.
+// Boundary data (node roles, slip rows, traction weights) and restart
+// support (history, reuse reset) live in their own files.
+mod boundary;
 mod restart;
+
+pub(crate) use boundary::face_normal_weights;
+use boundary::Boundary;
 
 /// A body force density (N/m^3).
 #[derive(Clone, Default)]
@@ -388,228 +404,333 @@ impl CouplingHook for NoCoupling {
     fn terms(&mut self, _: &HookContext, _: &mut CouplingTerms) {}
 }
 
-/// How the velocity rows of a slip node are replaced: rows `free` become the
-/// combination `v . (R_0, R_1, R_2)` of the momentum rows (tangential
-/// equations), rows `fixed` become the constraint `c . u = 0`.
-#[derive(Clone, Debug)]
-struct SlipNode {
-    node: usize,
-    free: Vec<(usize, [f64; 3])>,
-    fixed: Vec<(usize, [f64; 3])>,
-    /// Orthonormal basis of the constrained directions.
-    normals: Vec<[f64; 3]>,
+/// What the mesh fixes for every assembly (per mesh): the sparsity pattern
+/// with its scatter map and colouring, the diagonal positions, the shape
+/// gradients per cell.
+struct Layout {
+    pattern: Pattern,
+    /// Position of each row's diagonal entry in the pattern.
+    diag: Vec<usize>,
+    /// Shape gradients per cell (shared by translated cells).
+    geometry: Geometry,
 }
 
-/// (node, vector) pairs, e.g. nodal integrals of N n.
-type NodalVectors = Vec<(usize, [f64; 3])>;
+impl Layout {
+    fn new(mesh: &HexMesh) -> Layout {
+        let pattern = Pattern::new(mesh.n_points(), &mesh.cells);
+        let geometry = Geometry::new(&mesh.points, &mesh.cells);
+        let diag = pattern.diagonal_positions();
+        Layout {
+            pattern,
+            diag,
+            geometry,
+        }
+    }
+}
+
+/// The Newton matrix and what the linear solver built from it, kept across
+/// Newton iterations and steps (the lagged Jacobian) until dt, theta or the
+/// coupling blocks change, an iteration contracts poorly, or it is
+/// `max_age` steps old.
+struct JacobianCache {
+    /// Matrix values on the pattern: the last assembled Jacobian.
+    values: Vec<f64>,
+    /// Factorisations and block preconditioner (possibly of an older matrix).
+    linear: LinearSolver,
+    /// (1/dt, theta) of the Jacobian held in `values`, None when `values`
+    /// holds no usable Jacobian.
+    key: Option<(u64, u64)>,
+    /// Steps accepted since it was assembled.
+    age: usize,
+    /// The coupling blocks inside it.
+    blocks: Vec<(usize, usize, f64)>,
+}
+
+impl JacobianCache {
+    fn new(params: &FluidParams, pattern: &Pattern) -> JacobianCache {
+        JacobianCache {
+            values: vec![0.0; pattern.nnz()],
+            linear: linear_solver(params, pattern),
+            key: None,
+            age: 0,
+            blocks: Vec::new(),
+        }
+    }
+
+    /// At the start of a step with `key` = (1/dt, theta): a matrix of
+    /// another key is unusable (and the preconditioner out of date), one
+    /// older than `max_age` steps is re-assembled.
+    fn expire(&mut self, key: (u64, u64), max_age: usize) {
+        if self.key != Some(key) {
+            self.key = None;
+            self.linear.invalidate();
+        }
+        if self.age > max_age {
+            self.key = None;
+        }
+    }
+
+    /// A Jacobian was just assembled (with `blocks`) and constrained; `key`
+    /// None marks it as not reusable (Picard).
+    fn assembled(&mut self, key: Option<(u64, u64)>, blocks: &Vec<(usize, usize, f64)>) {
+        self.key = key;
+        self.age = 0;
+        self.blocks.clone_from(blocks);
+        self.linear.matrix_changed();
+    }
+
+    /// Forgets everything kept: a new linear solver, no usable matrix.
+    fn forget(&mut self, params: &FluidParams, pattern: &Pattern) {
+        self.linear = linear_solver(params, pattern);
+        self.key = None;
+        self.age = 0;
+        self.blocks.clear();
+    }
+}
+
+/// The linear solver `params` ask for, bound to `pattern`.
+fn linear_solver(params: &FluidParams, pattern: &Pattern) -> LinearSolver {
+    LinearSolver::new(params.linear, &pattern.row_ptr, &pattern.col)
+}
+
+/// The Newton iterate of the step being solved (per step, refreshed every
+/// Newton iteration): the trial state, its residual and the coupling terms
+/// at it.
+struct Iterate {
+    trial: Vec<f64>,
+    residual: Vec<f64>,
+    terms: CouplingTerms,
+}
+
+/// Accepted states before the current one, for the extrapolated Newton
+/// start (updated per accepted step).
+#[derive(Default)]
+struct NewtonHistory {
+    /// The accepted state before the last accepted step and that step's dt.
+    previous: Option<(Vec<f64>, f64)>,
+    /// `previous` of the last few accepted states, keyed by their (step,
+    /// time): a restored state of this run gets its extrapolation back, so
+    /// repeating a step reproduces it.
+    recent: Vec<(usize, f64, Vec<f64>, f64)>,
+}
+
+impl NewtonHistory {
+    /// `dofs`, the state before a step of `dt`, becomes `previous`.
+    fn remember(&mut self, dofs: &[f64], dt: f64) {
+        let mut prev = self.previous.take().map(|p| p.0).unwrap_or_default();
+        prev.clear();
+        prev.extend_from_slice(dofs);
+        self.previous = Some((prev, dt));
+    }
+
+    /// Files `previous` under the newly accepted (step, time).
+    fn record(&mut self, step: usize, time: f64) {
+        if let Some((prev, dt)) = &self.previous {
+            if self.recent.len() >= 3 {
+                self.recent.remove(0);
+            }
+            self.recent.push((step, time, prev.clone(), *dt));
+        }
+    }
+
+    /// The `previous` filed under (step, time), if any.
+    fn lookup(&self, step: usize, time: f64) -> Option<(Vec<f64>, f64)> {
+        self.recent
+            .iter()
+            .find(|h| h.0 == step && h.1 == time)
+            .map(|h| (h.2.clone(), h.3))
+    }
+}
+
+/// How one step's Newton loop runs, fixed at its start (per step).
+struct StepPlan {
+    /// t_n + theta dt: where the traction data are evaluated.
+    t_theta: f64,
+    /// (1/dt, theta) as bits: the key of a Jacobian assembled in this step.
+    key: (u64, u64),
+    /// A kept Jacobian is replaced when an iteration reduces the residual
+    /// by less than this ratio, or when it is older than `max_age` steps.
+    contraction: f64,
+    max_age: usize,
+    /// Stokes is linear: one solve to the solver's tolerance is the solution.
+    linear_problem: bool,
+    /// Exactly this many solves, no convergence test.
+    fixed_iterations: Option<usize>,
+    /// Index of the last iteration.
+    max_it: usize,
+    /// The step-relative velocity test ([`NewtonParams::step_tol`]) is on.
+    step_test: bool,
+}
+
+impl StepPlan {
+    fn new(
+        np: &NewtonParams,
+        convection: bool,
+        kp: &KernelParams,
+        t_new: f64,
+        t_old: f64,
+        dt: f64,
+    ) -> StepPlan {
+        let t_theta = t_old + kp.theta * (t_new - t_old);
+        let key = (kp.inv_dt.to_bits(), kp.theta.to_bits());
+        let (contraction, max_age) = match np.jacobian {
+            JacobianUpdate::EveryIteration => (0.0, 0),
+            JacobianUpdate::Lagged {
+                contraction,
+                max_age,
+            } => (contraction, max_age),
+        };
+        let linear_problem = !convection;
+        let fixed_iterations = if linear_problem {
+            Some(np.fixed_iterations.unwrap_or(1))
+        } else {
+            np.fixed_iterations
+        };
+        let max_it = fixed_iterations.unwrap_or(np.max_iterations);
+        let step_test = fixed_iterations.is_none() && np.step_tol > 0.0 && dt.is_finite();
+        StepPlan {
+            t_theta,
+            key,
+            contraction,
+            max_age,
+            linear_problem,
+            fixed_iterations,
+            max_it,
+            step_test,
+        }
+    }
+
+    /// Inexact Newton forcing term (see [`NewtonParams::forcing_max`]) of
+    /// iteration `it` at residual `rn` (`r_prev` the previous one, `target`
+    /// the residual tolerance); 0 for the solver's own tolerance.
+    fn forcing(
+        &self,
+        np: &NewtonParams,
+        it: usize,
+        rn: f64,
+        r_prev: Option<f64>,
+        target: f64,
+    ) -> f64 {
+        if self.linear_problem {
+            0.0
+        } else if self.fixed_iterations.is_some() {
+            np.forcing_max
+        } else if np.forcing_max > 0.0 && self.step_test {
+            // The velocity test, not the residual, ends the step.
+            if it == 0 {
+                np.forcing_max
+            } else {
+                np.forcing_later.max(np.forcing_max)
+            }
+        } else if np.forcing_max > 0.0 {
+            let ew = match r_prev {
+                None => np.forcing_max,
+                Some(a) => 0.9 * (rn / a).powi(2),
+            };
+            (0.5 * target / rn).max(ew.min(np.forcing_max))
+        } else {
+            0.0
+        }
+    }
+
+    /// Whether the update `u` (solved to relative residual `loose`, reached
+    /// `relative_residual`) ends the step: the increment test, or the
+    /// step-relative velocity test. Records `u.du` in `track`.
+    fn update_converged(
+        &self,
+        np: &NewtonParams,
+        track: &mut NewtonTrack,
+        u: &UpdateNorms,
+        loose: f64,
+        relative_residual: f64,
+    ) -> bool {
+        // The increment test is only meaningful for exact solves.
+        if self.fixed_iterations.is_none() && loose == 0.0 && u.dmax <= np.increment_tol * u.xmax {
+            return true;
+        }
+        // Step-relative velocity test (transient steps only), from the
+        // second update on: the contraction is measured in this step
+        // (one from an earlier step misleads: measured on the
+        // obstacle, a lagged Jacobian contracts worse as the flow
+        // leaves the state it was assembled at).
+        // The update du_k itself is only as exact as its linear solve:
+        // the error left is bounded by the larger of the contraction and
+        // the solve's relative residual.
+        let q = track
+            .du_prev
+            .filter(|p| *p > 0.0)
+            .map(|p| (u.du / p).max(relative_residual));
+        track.du_prev = Some(u.du);
+        if let Some(q) = q {
+            if self.step_test && q < 1.0 && q / (1.0 - q) * u.du <= np.step_tol * u.dstep {
+                return true;
+            }
+        }
+        false
+    }
+}
+
+/// What the Newton loop of one step carries from iteration to iteration.
+#[derive(Default)]
+struct NewtonTrack {
+    /// |r| of the step's first iterate.
+    r0: Option<f64>,
+    /// |r| of the previous iterate.
+    r_prev: Option<f64>,
+    /// Velocity part |du|_inf of the previous update.
+    du_prev: Option<f64>,
+}
+
+/// Norms of one Newton update, measured while it is added.
+struct UpdateNorms {
+    /// |dx|_inf and |x|_inf of the whole update and new iterate.
+    dmax: f64,
+    xmax: f64,
+    /// Velocity update |du|_inf and velocity change of the step |u - u_n|_inf.
+    du: f64,
+    dstep: f64,
+    /// Every entry of the update is finite (f64::max drops NaN).
+    finite: bool,
+}
 
 /// The native Q1-Q1 Navier-Stokes solver on a hex mesh.
 pub struct FluidSolver {
     mesh: HexMesh,
     params: FluidParams,
-    bcs: Vec<VelocityBc>,
-    /// Patch name of each entry of `bcs` (for error messages).
-    bc_patch: Vec<String>,
-    /// Dirichlet nodes and the index of the BC that fixes them.
-    fixed: Vec<(usize, usize)>,
-    slip: Vec<SlipNode>,
-    /// Per traction BC: (bc index, nodal integrals of N n over its faces).
-    traction: Vec<(usize, NodalVectors)>,
-    pressure_ref: Option<(usize, f64)>,
-    pattern: Pattern,
-    /// Shape gradients per cell (shared by translated cells).
-    geometry: Geometry,
-    diag: Vec<usize>,
-    values: Vec<f64>,
-    residual: Vec<f64>,
-    linear: LinearSolver,
+    boundary: Boundary,
+    layout: Layout,
+    /// The accepted state.
     state: FluidState,
-    trial: Vec<f64>,
-    terms: CouplingTerms,
-    /// The accepted state before the last accepted step and that step's dt
-    /// (for the extrapolated start).
-    previous: Option<(Vec<f64>, f64)>,
-    /// `previous` of the last few accepted states, keyed by their (step,
-    /// time): a restored state of this run gets its extrapolation back, so
-    /// repeating a step reproduces it.
-    history: Vec<(usize, f64, Vec<f64>, f64)>,
-    /// (1/dt, theta) of the Jacobian held in `values`, None when `values`
-    /// holds no usable Jacobian; and the steps since it was assembled.
-    jacobian_key: Option<(u64, u64)>,
-    jacobian_age: usize,
-    /// The coupling blocks inside the kept Jacobian.
-    jacobian_blocks: Vec<(usize, usize, f64)>,
+    iterate: Iterate,
+    jacobian: JacobianCache,
+    history: NewtonHistory,
 }
 
 impl FluidSolver {
     /// Checks parameters and boundary conditions, builds the sparse pattern.
     pub fn new(mesh: HexMesh, params: FluidParams, bcs: FluidBcs) -> Result<Self, FluidError> {
         check_params(&params)?;
-        let n_nodes = mesh.n_points();
-        // Every patch exactly once.
-        let mut bc_of_patch: Vec<Option<usize>> = vec![None; mesh.patches.len()];
-        for (i, pb) in bcs.patches.iter().enumerate() {
-            let Some(pi) = mesh.patches.iter().position(|p| p.name == pb.patch) else {
-                let known: Vec<&str> = mesh.patches.iter().map(|p| p.name.as_str()).collect();
-                return Err(FluidError::UnknownPatch {
-                    patch: pb.patch.clone(),
-                    known: known.join(", "),
-                });
-            };
-            if bc_of_patch[pi].is_some() {
-                return Err(FluidError::DuplicateBc {
-                    patch: pb.patch.clone(),
-                });
-            }
-            bc_of_patch[pi] = Some(i);
-        }
-        if let Some(pi) = bc_of_patch.iter().position(|b| b.is_none()) {
-            return Err(FluidError::MissingBc {
-                patch: mesh.patches[pi].name.clone(),
-            });
-        }
-        let bc_list: Vec<VelocityBc> = bcs.patches.iter().map(|p| p.bc.clone()).collect();
-        for (i, bc) in bc_list.iter().enumerate() {
-            let funcs: Vec<&TimeFunction> = match bc {
-                VelocityBc::Dirichlet(g) => g.iter().collect(),
-                VelocityBc::Pressure(p) => vec![p],
-                _ => vec![],
-            };
-            for f in funcs {
-                f.eval(0.0).map_err(|e| FluidError::TimeFunction {
-                    patch: bcs.patches[i].patch.clone(),
-                    source: e,
-                })?;
-            }
-        }
-
-        // Node roles by priority: NoSlip > Dirichlet > Slip > traction/free.
-        let rank = |bc: &VelocityBc| match bc {
-            VelocityBc::NoSlip => 3,
-            VelocityBc::Dirichlet(_) | VelocityBc::DirichletField(_) => 2,
-            VelocityBc::Slip => 1,
-            _ => 0,
-        };
-        let mut role: Vec<Option<(u8, usize)>> = vec![None; n_nodes];
-        for (pi, patch) in mesh.patches.iter().enumerate() {
-            let bi = bc_of_patch[pi].expect("checked");
-            let r = rank(&bc_list[bi]);
-            if r == 0 {
-                continue;
-            }
-            for f in &patch.faces {
-                for &n in &f.nodes {
-                    if role[n].is_none_or(|(rr, _)| rr < r) {
-                        role[n] = Some((r, bi));
-                    }
-                }
-            }
-        }
-        let fixed: Vec<(usize, usize)> = role
-            .iter()
-            .enumerate()
-            .filter_map(|(n, r)| r.filter(|(rr, _)| *rr >= 2).map(|(_, b)| (n, b)))
-            .collect();
-
-        // Slip normals: the consistent (mass-conserving) nodal normals
-        // int N_a n dA of the adjacent slip faces (Engelman, Sani & Gresho
-        // 1982), clustered by direction. With u_a orthogonal to them the
-        // discrete flux through slip walls is exactly zero, curved or not.
-        let mut face_normals: Vec<Vec<[f64; 3]>> = vec![Vec::new(); n_nodes];
-        for (pi, patch) in mesh.patches.iter().enumerate() {
-            if !matches!(bc_list[bc_of_patch[pi].expect("checked")], VelocityBc::Slip) {
-                continue;
-            }
-            for f in &patch.faces {
-                let w = face_normal_weights(&mesh, &f.nodes);
-                for (k, &n) in f.nodes.iter().enumerate() {
-                    if matches!(role[n], Some((1, _))) {
-                        face_normals[n].push(w[k]);
-                    }
-                }
-            }
-        }
-        let mut slip = Vec::new();
-        for (n, fnrm) in face_normals.iter().enumerate() {
-            if !fnrm.is_empty() {
-                slip.push(slip_node(n, fnrm));
-            }
-        }
-
-        // Traction patches: nodal integrals of N n.
-        let mut traction = Vec::new();
-        for (pi, patch) in mesh.patches.iter().enumerate() {
-            let bi = bc_of_patch[pi].expect("checked");
-            if !matches!(bc_list[bi], VelocityBc::Pressure(_)) {
-                continue;
-            }
-            let mut acc: std::collections::BTreeMap<usize, [f64; 3]> = Default::default();
-            for f in &patch.faces {
-                let w = face_normal_weights(&mesh, &f.nodes);
-                for (k, &n) in f.nodes.iter().enumerate() {
-                    let e = acc.entry(n).or_insert([0.0; 3]);
-                    for i in 0..3 {
-                        e[i] += w[k][i];
-                    }
-                }
-            }
-            traction.push((bi, acc.into_iter().collect()));
-        }
-
-        let has_traction = bc_list.iter().any(|b| b.is_traction());
-        let pressure_ref = match bcs.pressure_reference {
-            PressureReference::Free => None,
-            PressureReference::Node { node, value } => {
-                if node >= n_nodes {
-                    return Err(FluidError::InvalidParameter {
-                        name: "pressure_reference.node",
-                        value: node as f64,
-                        reason: "no such node",
-                    });
-                }
-                Some((node, value))
-            }
-            PressureReference::Auto if has_traction => None,
-            PressureReference::Auto => mesh
-                .patches
-                .iter()
-                .find_map(|p| p.faces.first())
-                .map(|f| (f.nodes[0], 0.0)),
-        };
-
-        let pattern = Pattern::new(n_nodes, &mesh.cells);
-        let geometry = Geometry::new(&mesh.points, &mesh.cells);
-        let diag = pattern.diagonal_positions();
-        let linear = LinearSolver::new(params.linear, &pattern.row_ptr, &pattern.col);
-        let nnz = pattern.nnz();
-        let ndof = pattern.n_rows();
+        let boundary = Boundary::new(&mesh, &bcs)?;
+        let layout = Layout::new(&mesh);
+        let jacobian = JacobianCache::new(&params, &layout.pattern);
+        let ndof = layout.pattern.n_rows();
         Ok(FluidSolver {
             mesh,
             params,
-            bcs: bc_list,
-            bc_patch: bcs.patches.iter().map(|p| p.patch.clone()).collect(),
-            fixed,
-            slip,
-            traction,
-            pressure_ref,
-            pattern,
-            geometry,
-            diag,
-            values: vec![0.0; nnz],
-            residual: vec![0.0; ndof],
-            linear,
+            boundary,
+            layout,
             state: FluidState {
                 time: 0.0,
                 step: 0,
                 dofs: vec![0.0; ndof],
             },
-            trial: vec![0.0; ndof],
-            terms: CouplingTerms::default(),
-            previous: None,
-            history: Vec::new(),
-            jacobian_key: None,
-            jacobian_age: 0,
-            jacobian_blocks: Vec::new(),
+            iterate: Iterate {
+                trial: vec![0.0; ndof],
+                residual: vec![0.0; ndof],
+                terms: CouplingTerms::default(),
+            },
+            jacobian,
+            history: NewtonHistory::default(),
         })
     }
 
@@ -624,14 +745,14 @@ impl FluidSolver {
     /// Replaces the Newton controls (takes effect at the next step).
     pub fn set_newton(&mut self, newton: NewtonParams) {
         self.params.newton = newton;
-        self.jacobian_key = None;
+        self.jacobian.key = None;
     }
 
     /// Replaces the linear solver (built afresh at the next solve).
     pub fn set_linear_solver(&mut self, kind: LinearSolverKind) {
         self.params.linear = kind;
-        self.linear = LinearSolver::new(kind, &self.pattern.row_ptr, &self.pattern.col);
-        self.jacobian_key = None;
+        self.jacobian.linear = linear_solver(&self.params, &self.layout.pattern);
+        self.jacobian.key = None;
     }
 
     /// Number of unknowns (4 per node).
@@ -641,12 +762,12 @@ impl FluidSolver {
 
     /// Number of stored matrix entries.
     pub fn nnz(&self) -> usize {
-        self.pattern.nnz()
+        self.layout.pattern.nnz()
     }
 
     /// "direct", "gmres-ilu0" or "fgmres-block": the solver `Auto` resolved to.
     pub fn linear_solver_name(&self) -> &'static str {
-        self.linear.name()
+        self.jacobian.linear.name()
     }
 
     /// Time of the accepted state.
@@ -667,12 +788,8 @@ impl FluidSolver {
                 got: state.dofs.len(),
             });
         }
-        self.trial.copy_from_slice(&state.dofs);
-        self.previous = self
-            .history
-            .iter()
-            .find(|h| h.0 == state.step && h.1 == state.time)
-            .map(|h| (h.2.clone(), h.3));
+        self.iterate.trial.copy_from_slice(&state.dofs);
+        self.history.previous = self.history.lookup(state.step, state.time);
         self.state = state;
         Ok(())
     }
@@ -707,8 +824,8 @@ impl FluidSolver {
             let u = f(x);
             self.state.dofs[4 * n..4 * n + 3].copy_from_slice(u.as_slice());
         }
-        self.trial.copy_from_slice(&self.state.dofs);
-        self.previous = None;
+        self.iterate.trial.copy_from_slice(&self.state.dofs);
+        self.history.previous = None;
     }
 
     /// Sets the accepted pressure from a field.
@@ -716,8 +833,8 @@ impl FluidSolver {
         for (n, x) in self.mesh.points.iter().enumerate() {
             self.state.dofs[4 * n + 3] = f(x);
         }
-        self.trial.copy_from_slice(&self.state.dofs);
-        self.previous = None;
+        self.iterate.trial.copy_from_slice(&self.state.dofs);
+        self.history.previous = None;
     }
 
     /// Flux `int u . n dA` through a patch (outward normal), accepted state.
@@ -773,22 +890,13 @@ impl FluidSolver {
     /// Accepts the trial state of the last [`solve_step`](Self::solve_step).
     pub fn accept_step(&mut self, dt: f64) {
         if self.params.newton.extrapolate {
-            let mut prev = self.previous.take().map(|p| p.0).unwrap_or_default();
-            prev.clear();
-            prev.extend_from_slice(&self.state.dofs);
-            self.previous = Some((prev, dt));
+            self.history.remember(&self.state.dofs, dt);
         }
-        self.jacobian_age += 1;
-        self.state.dofs.copy_from_slice(&self.trial);
+        self.jacobian.age += 1;
+        self.state.dofs.copy_from_slice(&self.iterate.trial);
         self.state.time += dt;
         self.state.step += 1;
-        if let Some((prev, dt)) = &self.previous {
-            if self.history.len() >= 3 {
-                self.history.remove(0);
-            }
-            self.history
-                .push((self.state.step, self.state.time, prev.clone(), *dt));
-        }
+        self.history.record(self.state.step, self.state.time);
     }
 
     /// Solves the steady equations at the current time (no time derivative,
@@ -796,11 +904,11 @@ impl FluidSolver {
     pub fn solve_steady(&mut self, hook: &mut dyn CouplingHook) -> Result<StepStats, FluidError> {
         let t = self.state.time;
         let kp = self.kernel_params(0.0, 1.0);
-        let saved = self.previous.take();
+        let saved = self.history.previous.take();
         let stats = self.newton(t, t, f64::INFINITY, kp, hook);
-        self.previous = saved;
+        self.history.previous = saved;
         let stats = stats?;
-        self.state.dofs.copy_from_slice(&self.trial);
+        self.state.dofs.copy_from_slice(&self.iterate.trial);
         Ok(stats)
     }
 
@@ -819,6 +927,9 @@ impl FluidSolver {
         }
     }
 
+    /// Newton's method for one step from the accepted state at `t_old` to
+    /// `t_new`: start value and boundary data, then per iteration coupling
+    /// terms, assembly, convergence test, linear solve and update.
     fn newton(
         &mut self,
         t_new: f64,
@@ -836,220 +947,43 @@ impl FluidSolver {
         };
         stats.profile.steps = 1;
         self.start_value(dt);
-        self.begin_step(t_new)?;
-        let t_theta = t_old + kp.theta * (t_new - t_old);
-        let key = (kp.inv_dt.to_bits(), kp.theta.to_bits());
-        if self.jacobian_key != Some(key) {
-            self.jacobian_key = None;
-            self.linear.invalidate();
-        }
-        let (contraction, max_age) = match np.jacobian {
-            JacobianUpdate::EveryIteration => (0.0, 0),
-            JacobianUpdate::Lagged {
-                contraction,
-                max_age,
-            } => (contraction, max_age),
-        };
-        if self.jacobian_age > max_age {
-            self.jacobian_key = None;
-        }
-        // Stokes is linear: one solve to the solver's tolerance is the solution.
-        let linear_problem = !self.params.convection;
-        let fixed_iterations = if linear_problem {
-            Some(np.fixed_iterations.unwrap_or(1))
-        } else {
-            np.fixed_iterations
-        };
-        let max_it = fixed_iterations.unwrap_or(np.max_iterations);
-        let step_test = fixed_iterations.is_none() && np.step_tol > 0.0 && dt.is_finite();
+        self.boundary
+            .impose(&self.mesh, &mut self.iterate.trial, t_new)?;
+        let plan = StepPlan::new(&np, self.params.convection, &kp, t_new, t_old, dt);
+        self.jacobian.expire(plan.key, plan.max_age);
         let mut dx = vec![0.0; self.n_dofs()];
-        let mut r0 = None;
-        let mut r_prev: Option<f64> = None;
-        let mut du_prev: Option<f64> = None;
-        for it in 0..=max_it {
-            if fixed_iterations.is_some() && it == max_it {
+        let mut track = NewtonTrack::default();
+        for it in 0..=plan.max_it {
+            if plan.fixed_iterations.is_some() && it == plan.max_it {
                 return Ok(stats);
             }
-            let ctx = HookContext {
-                time: t_new,
-                dt,
-                theta: kp.theta,
-                newton_iteration: it,
-                dofs: &self.trial,
-            };
-            let tc = Instant::now();
-            self.terms.clear();
-            hook.terms(&ctx, &mut self.terms);
-            stats.profile.coupling_seconds += tc.elapsed().as_secs_f64();
+            self.refill_coupling(hook, t_new, dt, kp.theta, it, &mut stats.profile);
             kp.newton = it >= np.picard_iterations;
-            let picard = !kp.newton;
-            // A new Jacobian when there is none, exact Newton asks for it,
-            // the coupling blocks differ from those inside the kept one, or
-            // Picard iterations run (and the first Newton iteration after
-            // them); else the residual alone, and a new Jacobian only
-            // when the kept one contracted the residual poorly.
-            let mut want_jacobian = it < max_it
-                && (self.jacobian_key.is_none()
-                    || self.terms.blocks != self.jacobian_blocks
-                    || matches!(np.jacobian, JacobianUpdate::EveryIteration)
-                    || (np.picard_iterations > 0 && it <= np.picard_iterations));
-            let mut passes = 0;
-            loop {
-                let ta = Instant::now();
-                self.assemble(&kp, t_new, t_old, want_jacobian)?;
-                self.add_traction(t_theta)?;
-                self.add_coupling(want_jacobian)?;
-                self.constrain_residual();
-                if want_jacobian {
-                    self.constrain_matrix();
-                    self.jacobian_key = if picard { None } else { Some(key) };
-                    self.jacobian_age = 0;
-                    self.jacobian_blocks.clone_from(&self.terms.blocks);
-                    self.linear.matrix_changed();
-                }
-                let secs = ta.elapsed().as_secs_f64();
-                stats.assembly_seconds += secs;
-                if want_jacobian {
-                    stats.profile.jacobian_assemblies += 1;
-                    stats.profile.jacobian_seconds += secs;
-                } else {
-                    stats.profile.residual_assemblies += 1;
-                    stats.profile.residual_seconds += secs;
-                }
-                passes += 1;
-                if want_jacobian || passes > 1 || it == max_it {
-                    break;
-                }
-                let (Some(a), Some(r0v)) = (r_prev, r0) else {
-                    break;
-                };
-                let rn = norm(&self.residual);
-                let target = np.atol.max(np.rtol * r0v);
-                if rn <= target || rn <= contraction * a {
-                    break;
-                }
-                want_jacobian = true;
-            }
-            let rn = norm(&self.residual);
+            self.assemble_iterate(&kp, &plan, it, t_new, t_old, &track, &mut stats)?;
+            let rn = norm(&self.iterate.residual);
             stats.residuals.push(rn);
-            let r_first = *r0.get_or_insert(rn);
-            if !rn.is_finite() {
-                return Err(self.failure(&stats, "residual is not finite"));
-            }
-            if rn > np.divergence_factor * r_first.max(np.atol) {
-                return Err(self.failure(
-                    &stats,
-                    "residual grew beyond divergence_factor times the first residual",
-                ));
-            }
+            let r_first = *track.r0.get_or_insert(rn);
+            self.check_residual(&stats, rn, r_first)?;
             let target = np.atol.max(np.rtol * r_first);
-            if fixed_iterations.is_some() {
-                if it == max_it {
+            if plan.fixed_iterations.is_some() {
+                if it == plan.max_it {
                     return Ok(stats);
                 }
             } else if rn <= target {
                 return Ok(stats);
             }
-            if it == max_it {
+            if it == plan.max_it {
                 break;
             }
-            // Inexact Newton forcing term (see NewtonParams::forcing_max).
-            let loose = if linear_problem {
-                0.0
-            } else if fixed_iterations.is_some() {
-                np.forcing_max
-            } else if np.forcing_max > 0.0 && step_test {
-                // The velocity test, not the residual, ends the step.
-                if it == 0 {
-                    np.forcing_max
-                } else {
-                    np.forcing_later.max(np.forcing_max)
-                }
-            } else if np.forcing_max > 0.0 {
-                let ew = match r_prev {
-                    None => np.forcing_max,
-                    Some(a) => 0.9 * (rn / a).powi(2),
-                };
-                (0.5 * target / rn).max(ew.min(np.forcing_max))
-            } else {
-                0.0
-            };
-            r_prev = Some(rn);
-            self.residual.iter_mut().for_each(|r| *r = -*r);
-            let ls = self
-                .linear
-                .solve(
-                    &self.pattern.row_ptr,
-                    &self.pattern.col,
-                    &self.values,
-                    &self.residual,
-                    &mut dx,
-                    loose,
-                )
-                .map_err(|e| FluidError::Linear {
-                    step: stats.step,
-                    time: t_new,
-                    residuals: stats.residuals.clone(),
-                    source: e,
-                })?;
-            stats.newton_iterations += 1;
-            stats.linear_iterations.push(ls.iterations);
-            stats.setup_seconds += ls.setup_seconds;
-            stats.solve_seconds += ls.solve_seconds;
-            let pr = &mut stats.profile;
-            pr.newton_iterations += 1;
-            pr.linear_solves += 1;
-            pr.linear_iterations += ls.iterations;
-            pr.linear_seconds += ls.solve_seconds;
-            pr.preconditioner_seconds += ls.setup_seconds;
-            if ls.rebuilt {
-                pr.preconditioner_builds += 1;
-            }
-            let mut dmax: f64 = 0.0;
-            let mut xmax: f64 = 0.0;
-            // Velocity update and velocity change of the step.
-            let (mut du, mut dstep): (f64, f64) = (0.0, 0.0);
-            // f64::max drops NaN, so finiteness is tracked on its own.
-            let mut finite = true;
-            for (i, ((x, d), xo)) in self
-                .trial
-                .iter_mut()
-                .zip(&dx)
-                .zip(&self.state.dofs)
-                .enumerate()
-            {
-                *x += d;
-                finite &= d.is_finite();
-                dmax = dmax.max(d.abs());
-                xmax = xmax.max(x.abs());
-                if i % NDOF != NDOF - 1 {
-                    du = du.max(d.abs());
-                    dstep = dstep.max((*x - xo).abs());
-                }
-            }
-            if !finite || !dmax.is_finite() {
+            let loose = plan.forcing(&np, it, rn, track.r_prev, target);
+            track.r_prev = Some(rn);
+            let ls = self.solve_correction(&mut dx, loose, t_new, &mut stats)?;
+            let update = self.apply_update(&dx);
+            if !update.finite || !update.dmax.is_finite() {
                 return Err(self.failure(&stats, "Newton update is not finite"));
             }
-            // The increment test is only meaningful for exact solves.
-            if fixed_iterations.is_none() && loose == 0.0 && dmax <= np.increment_tol * xmax {
+            if plan.update_converged(&np, &mut track, &update, loose, ls.relative_residual) {
                 return Ok(stats);
-            }
-            // Step-relative velocity test (transient steps only), from the
-            // second update on: the contraction is measured in this step
-            // (one from an earlier step misleads: measured on the
-            // obstacle, a lagged Jacobian contracts worse as the flow
-            // leaves the state it was assembled at).
-            // The update du_k itself is only as exact as its linear solve:
-            // the error left is bounded by the larger of the contraction and
-            // the solve's relative residual.
-            let q = du_prev
-                .filter(|p| *p > 0.0)
-                .map(|p| (du / p).max(ls.relative_residual));
-            du_prev = Some(du);
-            if let Some(q) = q {
-                if step_test && q < 1.0 && q / (1.0 - q) * du <= np.step_tol * dstep {
-                    return Ok(stats);
-                }
             }
         }
         Err(FluidError::NotConverged {
@@ -1061,17 +995,204 @@ impl FluidSolver {
 
     /// The Newton start: the accepted state, or its linear extrapolation.
     fn start_value(&mut self, dt: f64) {
-        self.trial.copy_from_slice(&self.state.dofs);
+        self.iterate.trial.copy_from_slice(&self.state.dofs);
         if !self.params.newton.extrapolate || !dt.is_finite() {
             return;
         }
-        if let Some((prev, dt_prev)) = &self.previous {
+        if let Some((prev, dt_prev)) = &self.history.previous {
             let w = dt / dt_prev;
-            self.trial
+            self.iterate
+                .trial
                 .par_iter_mut()
                 .zip(prev.par_iter())
                 .for_each(|(x, p)| *x += w * (*x - p));
         }
+    }
+
+    /// Refills the coupling terms at the iterate `it` (the hook's time goes
+    /// to the profile).
+    fn refill_coupling(
+        &mut self,
+        hook: &mut dyn CouplingHook,
+        t_new: f64,
+        dt: f64,
+        theta: f64,
+        it: usize,
+        profile: &mut StepProfile,
+    ) {
+        let ctx = HookContext {
+            time: t_new,
+            dt,
+            theta,
+            newton_iteration: it,
+            dofs: &self.iterate.trial,
+        };
+        let tc = Instant::now();
+        self.iterate.terms.clear();
+        hook.terms(&ctx, &mut self.iterate.terms);
+        profile.coupling_seconds += tc.elapsed().as_secs_f64();
+    }
+
+    /// Whether iteration `it` starts with a new Jacobian: when there is
+    /// none, exact Newton asks for it, the coupling blocks differ from
+    /// those inside the kept one, or Picard iterations run (and the first
+    /// Newton iteration after them).
+    fn jacobian_due(&self, it: usize, max_it: usize) -> bool {
+        let np = &self.params.newton;
+        it < max_it
+            && (self.jacobian.key.is_none()
+                || self.iterate.terms.blocks != self.jacobian.blocks
+                || matches!(np.jacobian, JacobianUpdate::EveryIteration)
+                || (np.picard_iterations > 0 && it <= np.picard_iterations))
+    }
+
+    /// The constrained residual of the iterate and, when due, a new
+    /// constrained Jacobian: with a kept Jacobian the residual alone, then a
+    /// new Jacobian (second pass) only when the kept one contracted the
+    /// residual poorly.
+    #[allow(clippy::too_many_arguments)]
+    fn assemble_iterate(
+        &mut self,
+        kp: &KernelParams,
+        plan: &StepPlan,
+        it: usize,
+        t_new: f64,
+        t_old: f64,
+        track: &NewtonTrack,
+        stats: &mut StepStats,
+    ) -> Result<(), FluidError> {
+        let np = self.params.newton;
+        let picard = !kp.newton;
+        let mut want_jacobian = self.jacobian_due(it, plan.max_it);
+        let mut passes = 0;
+        loop {
+            let ta = Instant::now();
+            self.assemble(kp, t_new, t_old, want_jacobian)?;
+            self.boundary
+                .add_traction(&mut self.iterate.residual, plan.t_theta)?;
+            self.add_coupling(want_jacobian)?;
+            self.boundary
+                .constrain_residual(&mut self.iterate.residual, &self.iterate.trial);
+            if want_jacobian {
+                self.boundary.constrain_matrix(
+                    &self.layout.pattern,
+                    &self.layout.diag,
+                    &mut self.jacobian.values,
+                );
+                let key = if picard { None } else { Some(plan.key) };
+                self.jacobian.assembled(key, &self.iterate.terms.blocks);
+            }
+            let secs = ta.elapsed().as_secs_f64();
+            stats.assembly_seconds += secs;
+            if want_jacobian {
+                stats.profile.jacobian_assemblies += 1;
+                stats.profile.jacobian_seconds += secs;
+            } else {
+                stats.profile.residual_assemblies += 1;
+                stats.profile.residual_seconds += secs;
+            }
+            passes += 1;
+            if want_jacobian || passes > 1 || it == plan.max_it {
+                return Ok(());
+            }
+            let (Some(a), Some(r0v)) = (track.r_prev, track.r0) else {
+                return Ok(());
+            };
+            let rn = norm(&self.iterate.residual);
+            let target = np.atol.max(np.rtol * r0v);
+            if rn <= target || rn <= plan.contraction * a {
+                return Ok(());
+            }
+            want_jacobian = true;
+        }
+    }
+
+    /// A residual that is not finite or grew beyond `divergence_factor`
+    /// times the first ends the step.
+    fn check_residual(&self, stats: &StepStats, rn: f64, r_first: f64) -> Result<(), FluidError> {
+        let np = &self.params.newton;
+        if !rn.is_finite() {
+            return Err(self.failure(stats, "residual is not finite"));
+        }
+        if rn > np.divergence_factor * r_first.max(np.atol) {
+            return Err(self.failure(
+                stats,
+                "residual grew beyond divergence_factor times the first residual",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Solves `J dx = -r` to relative residual `loose` (0: the solver's
+    /// own tolerance) and records the solve in `stats`.
+    fn solve_correction(
+        &mut self,
+        dx: &mut [f64],
+        loose: f64,
+        t_new: f64,
+        stats: &mut StepStats,
+    ) -> Result<LinearStats, FluidError> {
+        self.iterate.residual.iter_mut().for_each(|r| *r = -*r);
+        let ls = self
+            .jacobian
+            .linear
+            .solve(
+                &self.layout.pattern.row_ptr,
+                &self.layout.pattern.col,
+                &self.jacobian.values,
+                &self.iterate.residual,
+                dx,
+                loose,
+            )
+            .map_err(|e| FluidError::Linear {
+                step: stats.step,
+                time: t_new,
+                residuals: stats.residuals.clone(),
+                source: e,
+            })?;
+        stats.newton_iterations += 1;
+        stats.linear_iterations.push(ls.iterations);
+        stats.setup_seconds += ls.setup_seconds;
+        stats.solve_seconds += ls.solve_seconds;
+        let pr = &mut stats.profile;
+        pr.newton_iterations += 1;
+        pr.linear_solves += 1;
+        pr.linear_iterations += ls.iterations;
+        pr.linear_seconds += ls.solve_seconds;
+        pr.preconditioner_seconds += ls.setup_seconds;
+        if ls.rebuilt {
+            pr.preconditioner_builds += 1;
+        }
+        Ok(ls)
+    }
+
+    /// Adds the update to the trial state and measures it.
+    fn apply_update(&mut self, dx: &[f64]) -> UpdateNorms {
+        let mut u = UpdateNorms {
+            dmax: 0.0,
+            xmax: 0.0,
+            du: 0.0,
+            dstep: 0.0,
+            finite: true,
+        };
+        for (i, ((x, d), xo)) in self
+            .iterate
+            .trial
+            .iter_mut()
+            .zip(dx)
+            .zip(&self.state.dofs)
+            .enumerate()
+        {
+            *x += d;
+            u.finite &= d.is_finite();
+            u.dmax = u.dmax.max(d.abs());
+            u.xmax = u.xmax.max(x.abs());
+            if i % NDOF != NDOF - 1 {
+                u.du = u.du.max(d.abs());
+                u.dstep = u.dstep.max((*x - xo).abs());
+            }
+        }
+        u
     }
 
     fn failure(&self, stats: &StepStats, reason: &'static str) -> FluidError {
@@ -1083,34 +1204,8 @@ impl FluidSolver {
         }
     }
 
-    /// Puts the boundary data at `t` into the trial state.
-    fn begin_step(&mut self, t: f64) -> Result<(), FluidError> {
-        for &(n, b) in &self.fixed {
-            let u = eval_dirichlet(&self.bcs[b], &self.mesh.points[n], t).map_err(|e| {
-                FluidError::TimeFunction {
-                    patch: self.bc_patch[b].clone(),
-                    source: e,
-                }
-            })?;
-            self.trial[4 * n..4 * n + 3].copy_from_slice(&u);
-        }
-        for s in &self.slip {
-            let u = &mut self.trial[4 * s.node..4 * s.node + 3];
-            for q in &s.normals {
-                let un = u[0] * q[0] + u[1] * q[1] + u[2] * q[2];
-                for i in 0..3 {
-                    u[i] -= un * q[i];
-                }
-            }
-        }
-        if let Some((n, v)) = self.pressure_ref {
-            self.trial[4 * n + 3] = v;
-        }
-        Ok(())
-    }
-
-    /// Element residuals into `residual` and, with `jacobian`, element
-    /// Jacobians into `values`.
+    /// Element residuals into the iterate's residual and, with `jacobian`,
+    /// element Jacobians into the matrix values.
     fn assemble(
         &mut self,
         kp: &KernelParams,
@@ -1119,16 +1214,16 @@ impl FluidSolver {
         jacobian: bool,
     ) -> Result<(), FluidError> {
         if jacobian {
-            self.values.par_iter_mut().for_each(|v| *v = 0.0);
+            self.jacobian.values.par_iter_mut().for_each(|v| *v = 0.0);
         }
-        self.residual.par_iter_mut().for_each(|v| *v = 0.0);
-        let vals = SharedMut(self.values.as_mut_ptr());
-        let res = SharedMut(self.residual.as_mut_ptr());
+        self.iterate.residual.par_iter_mut().for_each(|v| *v = 0.0);
+        let vals = SharedMut(self.jacobian.values.as_mut_ptr());
+        let res = SharedMut(self.iterate.residual.as_mut_ptr());
         let (mesh, pat, geo, x, xo, bf) = (
             &self.mesh,
-            &self.pattern,
-            &self.geometry,
-            &self.trial,
+            &self.layout.pattern,
+            &self.layout.geometry,
+            &self.iterate.trial,
             &self.state.dofs,
             &self.params.body_force,
         );
@@ -1198,29 +1293,11 @@ impl FluidSolver {
         Ok(())
     }
 
-    fn add_traction(&mut self, t: f64) -> Result<(), FluidError> {
-        for (b, weights) in &self.traction {
-            let VelocityBc::Pressure(p0) = &self.bcs[*b] else {
-                continue;
-            };
-            let p = p0.eval(t).map_err(|e| FluidError::TimeFunction {
-                patch: self.bc_patch[*b].clone(),
-                source: e,
-            })?;
-            for &(n, w) in weights {
-                for i in 0..3 {
-                    self.residual[4 * n + i] += p * w[i];
-                }
-            }
-        }
-        Ok(())
-    }
-
     fn add_coupling(&mut self, jacobian: bool) -> Result<(), FluidError> {
         let nn = self.mesh.n_points();
-        for &(a, b, c) in &self.terms.blocks {
+        for &(a, b, c) in &self.iterate.terms.blocks {
             let k = if a < nn && b < nn {
-                self.pattern.find(a, b)
+                self.layout.pattern.find(a, b)
             } else {
                 None
             };
@@ -1229,93 +1306,20 @@ impl FluidSolver {
             };
             for i in 0..3 {
                 if jacobian {
-                    self.values[self.pattern.index(a, i, k, i)] += c;
+                    self.jacobian.values[self.layout.pattern.index(a, i, k, i)] += c;
                 }
-                self.residual[4 * a + i] += c * self.trial[4 * b + i];
+                self.iterate.residual[4 * a + i] += c * self.iterate.trial[4 * b + i];
             }
         }
-        for &(a, f) in &self.terms.forces {
+        for &(a, f) in &self.iterate.terms.forces {
             if a >= nn {
                 return Err(FluidError::CouplingOutsidePattern { a, b: a });
             }
             for i in 0..3 {
-                self.residual[4 * a + i] -= f[i];
+                self.iterate.residual[4 * a + i] -= f[i];
             }
         }
         Ok(())
-    }
-
-    /// Dirichlet, slip and pressure-reference rows of the residual.
-    fn constrain_residual(&mut self) {
-        for &(n, _) in &self.fixed {
-            for i in 0..3 {
-                // The trial state holds the data, so the residual is 0.
-                self.residual[4 * n + i] = 0.0;
-            }
-        }
-        for s in &self.slip {
-            let n = s.node;
-            let r: [f64; 3] = [
-                self.residual[4 * n],
-                self.residual[4 * n + 1],
-                self.residual[4 * n + 2],
-            ];
-            for &(i, v) in &s.free {
-                self.residual[4 * n + i] = v[0] * r[0] + v[1] * r[1] + v[2] * r[2];
-            }
-            let u = &self.trial[4 * n..4 * n + 3];
-            for &(j, c) in &s.fixed {
-                self.residual[4 * n + j] = c[0] * u[0] + c[1] * u[1] + c[2] * u[2];
-            }
-        }
-        if let Some((n, v)) = self.pressure_ref {
-            self.residual[4 * n + 3] = self.trial[4 * n + 3] - v;
-        }
-    }
-
-    /// The same rows of the Jacobian (identity, tangential combinations,
-    /// normal constraints).
-    fn constrain_matrix(&mut self) {
-        let pat = &self.pattern;
-        let set_identity_row = |values: &mut [f64], diag: &[usize], r: usize| {
-            values[pat.row_ptr[r]..pat.row_ptr[r + 1]]
-                .iter_mut()
-                .for_each(|v| *v = 0.0);
-            values[diag[r]] = 1.0;
-        };
-        for &(n, _) in &self.fixed {
-            for i in 0..3 {
-                set_identity_row(&mut self.values, &self.diag, 4 * n + i);
-            }
-        }
-        let mut rows: [Vec<f64>; 3] = Default::default();
-        for s in &self.slip {
-            let n = s.node;
-            let len = pat.row_ptr[4 * n + 1] - pat.row_ptr[4 * n];
-            for (i, row) in rows.iter_mut().enumerate() {
-                row.clear();
-                row.extend_from_slice(
-                    &self.values[pat.row_ptr[4 * n + i]..pat.row_ptr[4 * n + i] + len],
-                );
-            }
-            for &(i, v) in &s.free {
-                let dst = &mut self.values[pat.row_ptr[4 * n + i]..pat.row_ptr[4 * n + i] + len];
-                for (p, d) in dst.iter_mut().enumerate() {
-                    *d = v[0] * rows[0][p] + v[1] * rows[1][p] + v[2] * rows[2][p];
-                }
-            }
-            let k = pat.find(n, n).expect("diagonal");
-            for &(j, c) in &s.fixed {
-                let r0 = pat.row_ptr[4 * n + j];
-                self.values[r0..r0 + len].iter_mut().for_each(|v| *v = 0.0);
-                for m in 0..3 {
-                    self.values[pat.index(n, j, k, m)] = c[m];
-                }
-            }
-        }
-        if let Some((n, _)) = self.pressure_ref {
-            set_identity_row(&mut self.values, &self.diag, 4 * n + 3);
-        }
     }
 }
 
@@ -1342,155 +1346,6 @@ fn check_params(p: &FluidParams) -> Result<(), FluidError> {
     Ok(())
 }
 
-fn eval_dirichlet(
-    bc: &VelocityBc,
-    x: &Point3<f64>,
-    t: f64,
-) -> Result<[f64; 3], super::bc::TimeFunctionError> {
-    Ok(match bc {
-        VelocityBc::Dirichlet(g) => [g[0].eval(t)?, g[1].eval(t)?, g[2].eval(t)?],
-        VelocityBc::DirichletField(f) => {
-            let v = f(x, t);
-            [v.x, v.y, v.z]
-        }
-        _ => [0.0; 3],
-    })
-}
-
 fn norm(v: &[f64]) -> f64 {
     v.par_iter().map(|x| x * x).sum::<f64>().sqrt()
-}
-
-/// `int_face N_k n dA` for the 4 nodes of a bilinear boundary face (outward n).
-pub(crate) fn face_normal_weights(mesh: &HexMesh, nodes: &[usize; 4]) -> [[f64; 3]; 4] {
-    let x = nodes.map(|n| mesh.points[n].coords);
-    let mut w = [[0.0; 3]; 4];
-    for &s in &GAUSS2 {
-        for &r in &GAUSS2 {
-            let n = [
-                0.25 * (1.0 - r) * (1.0 - s),
-                0.25 * (1.0 + r) * (1.0 - s),
-                0.25 * (1.0 + r) * (1.0 + s),
-                0.25 * (1.0 - r) * (1.0 + s),
-            ];
-            let dr = 0.25 * ((x[1] - x[0]) * (1.0 - s) + (x[2] - x[3]) * (1.0 + s));
-            let ds = 0.25 * ((x[3] - x[0]) * (1.0 - r) + (x[2] - x[1]) * (1.0 + r));
-            let a = dr.cross(&ds);
-            for k in 0..4 {
-                for i in 0..3 {
-                    w[k][i] += n[k] * a[i];
-                }
-            }
-        }
-    }
-    w
-}
-
-/// Row replacement for a slip node from the area vectors of its faces.
-fn slip_node(node: usize, face_normals: &[[f64; 3]]) -> SlipNode {
-    let cos_max = SLIP_CORNER_ANGLE_DEG.to_radians().cos();
-    // Cluster: sums of area vectors whose directions agree within the angle.
-    let mut clusters: Vec<Vector3<f64>> = Vec::new();
-    for a in face_normals {
-        let v = Vector3::from(*a);
-        let d = v.normalize();
-        match clusters
-            .iter_mut()
-            .find(|c| c.normalize().dot(&d) >= cos_max)
-        {
-            Some(c) => *c += v,
-            None => clusters.push(v),
-        }
-    }
-    // Orthonormal basis of the constrained directions.
-    let mut q: Vec<Vector3<f64>> = Vec::new();
-    for c in clusters {
-        let mut v = c.normalize();
-        for b in &q {
-            v -= b * b.dot(&v);
-        }
-        if v.norm() > 1e-6 && q.len() < 3 {
-            q.push(v.normalize());
-        }
-    }
-    let mut free = Vec::new();
-    let mut fixed = Vec::new();
-    match q.len() {
-        1 => {
-            let n = q[0];
-            let k = n.iamax();
-            fixed.push((k, (n / n[k]).into()));
-            for i in (0..3).filter(|&i| i != k) {
-                let mut v = -n * n[i];
-                v[i] += 1.0;
-                free.push((i, v.into()));
-            }
-        }
-        2 => {
-            let t = q[0].cross(&q[1]).normalize();
-            let i = t.iamax();
-            free.push((i, t.into()));
-            let others: Vec<usize> = (0..3).filter(|&j| j != i).collect();
-            let (j, l) = (others[0], others[1]);
-            // c = a q0 + b q1 with c[j] = 1, c[l] = 0 (and the swap).
-            let det = q[0][j] * q[1][l] - q[1][j] * q[0][l];
-            for (row, rhs) in [(j, [1.0, 0.0]), (l, [0.0, 1.0])] {
-                let a = (rhs[0] * q[1][l] - q[1][j] * rhs[1]) / det;
-                let b = (q[0][j] * rhs[1] - rhs[0] * q[0][l]) / det;
-                fixed.push((row, (q[0] * a + q[1] * b).into()));
-            }
-        }
-        _ => {
-            for j in 0..3 {
-                let mut c = [0.0; 3];
-                c[j] = 1.0;
-                fixed.push((j, c));
-            }
-        }
-    }
-    SlipNode {
-        node,
-        free,
-        fixed,
-        normals: q.iter().map(|v| [v.x, v.y, v.z]).collect(),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn slip_node_single_normal_and_edge() {
-        let s = slip_node(0, &[[0.0, 0.0, 2.0], [0.1, 0.0, 2.0]]);
-        assert_eq!(s.normals.len(), 1);
-        assert_eq!(s.fixed.len(), 1);
-        assert_eq!(s.fixed[0].0, 2);
-        // Free rows are tangential: orthogonal to the normal.
-        let n = Vector3::from(s.normals[0]);
-        for (_, v) in &s.free {
-            assert!(Vector3::from(*v).dot(&n).abs() < 1e-14);
-        }
-        let e = slip_node(0, &[[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
-        assert_eq!(e.normals.len(), 2);
-        assert_eq!(e.free.len(), 1);
-        assert_eq!(e.free[0].0, 0);
-        // Constraints pin v and w.
-        for (j, c) in &e.fixed {
-            let mut want = [0.0; 3];
-            want[*j] = 1.0;
-            assert!((0..3).all(|m| (c[m] - want[m]).abs() < 1e-14), "{c:?}");
-        }
-        let corner = slip_node(0, &[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
-        assert_eq!(corner.fixed.len(), 3);
-    }
-
-    #[test]
-    fn face_weights_sum_to_area_vector() {
-        let m = HexMesh::structured_box([2, 2, 2], [0.0; 3], [2.0, 1.0, 1.0]);
-        let f = &m.patch("xmax").unwrap().faces[0];
-        let w = face_normal_weights(&m, &f.nodes);
-        let s: Vector3<f64> = w.iter().map(|v| Vector3::from(*v)).sum();
-        assert!((s - Vector3::new(0.25, 0.0, 0.0)).norm() < 1e-14);
-    }
 }

@@ -4,13 +4,16 @@
 //! preconditioner), after which the next step runs exactly as a freshly
 //! built solver's would.
 
-use super::{FluidError, FluidSolver, FluidState, LinearSolver};
+use super::{FluidError, FluidSolver, FluidState};
 
 impl FluidSolver {
     /// The accepted state before the last accepted step and that step's dt
     /// (kept only with [`NewtonParams::extrapolate`](super::NewtonParams)).
     pub fn history(&self) -> Option<(&[f64], f64)> {
-        self.previous.as_ref().map(|(p, dt)| (p.as_slice(), *dt))
+        self.history
+            .previous
+            .as_ref()
+            .map(|(p, dt)| (p.as_slice(), *dt))
     }
 
     /// Replaces the accepted state and the extrapolation history (restart);
@@ -29,7 +32,7 @@ impl FluidSolver {
             }
         }
         self.restore(state)?;
-        self.previous = history;
+        self.history.previous = history;
         Ok(())
     }
 
@@ -38,10 +41,6 @@ impl FluidSolver {
     /// a new solver would. The solution does not depend on this beyond the
     /// Newton tolerance; a restarted run relies on it for bitwise equality.
     pub fn forget_reuse(&mut self) {
-        self.linear =
-            LinearSolver::new(self.params.linear, &self.pattern.row_ptr, &self.pattern.col);
-        self.jacobian_key = None;
-        self.jacobian_age = 0;
-        self.jacobian_blocks.clear();
+        self.jacobian.forget(&self.params, &self.layout.pattern);
     }
 }
