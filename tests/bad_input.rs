@@ -70,6 +70,17 @@ fn table() -> Vec<Bad> {
             "controlDict",
         ),
         b(
+            "fvSolution nativeFluid block preconditioner unknown velocity solver",
+            "channel",
+            "system/fvSolution",
+            Replace(
+                "PIMPLE\n{",
+                "nativeFluid\n{\n    blockPreconditioner { velocity gauss; }\n}\n\nPIMPLE\n{",
+            ),
+            Of("blockPreconditioner { velocity gauss; }"),
+            "nativeFluid/blockPreconditioner/velocity: unknown choice 'gauss'; expected one of: jacobi, chebyshev, ilu0, amg",
+        ),
+        b(
             "controlDict missing semicolon",
             "channel",
             "system/controlDict",

@@ -38,7 +38,8 @@ pub enum LinearSolverKind {
         max_iter: usize,
     },
     /// FGMRES(`restart`) with the block preconditioner
-    /// ([`crate::linalg::SaddlePointPreconditioner`], default parameters),
+    /// ([`crate::linalg::SaddlePointPreconditioner`], parameters from
+    /// [`BlockPreconditioner`]),
     /// relative tolerance `rtol` on the true residual, at most `max_iter`
     /// iterations. The preconditioner is built once and refreshed
     /// numerically (same aggregates) when a solve needs more than
@@ -136,6 +137,8 @@ pub(crate) struct BlockFgmres {
     rtol: f64,
     max_iter: usize,
     refresh_growth: f64,
+    /// Parameters of `pre`, fixed when the solver is built.
+    saddle: SaddleParams,
     pre: Option<SaddlePointPreconditioner>,
     /// Iterations per decade of residual reduction of the first solve
     /// after the last refresh.
@@ -162,7 +165,20 @@ pub(crate) struct BlockFgmres {
 }
 
 impl LinearSolver {
+    /// A solver of `kind` with the default [`BlockPreconditioner`] (tests).
+    #[cfg(test)]
     pub fn new(kind: LinearSolverKind, row_ptr: &[usize], col: &[u32]) -> LinearSolver {
+        LinearSolver::with_block(kind, &BlockPreconditioner::default(), row_ptr, col)
+    }
+
+    /// A solver of `kind`; `block` configures the block preconditioner
+    /// (when `kind` is or resolves to [`LinearSolverKind::BlockFgmres`]).
+    pub fn with_block(
+        kind: LinearSolverKind,
+        block: &BlockPreconditioner,
+        row_ptr: &[usize],
+        col: &[u32],
+    ) -> LinearSolver {
         let n = row_ptr.len() - 1;
         let kind = match kind {
             LinearSolverKind::Auto if n <= AUTO_DIRECT_MAX_UNKNOWNS => LinearSolverKind::Direct,
@@ -197,6 +213,7 @@ impl LinearSolver {
                 rtol,
                 max_iter,
                 refresh_growth,
+                saddle: block.saddle_params(),
                 pre: None,
                 baseline: None,
                 stale: true,
@@ -357,44 +374,111 @@ impl LinearSolver {
     }
 }
 
-/// The block preconditioner's parameters: [`SaddleParams::default`] with a
-/// Chebyshev polynomial of degree 2 on the momentum block. Measured on the
-/// obstacle at 48x16x16 (CN, dt 1e-3, FGMRES iterations per step over 3
-/// Newton iterations): Chebyshev 1: 82, 2: 42, 3: 43, Jacobi: 61; two
-/// pressure V-cycles instead of one: 55. The Schur approximation, not the
-/// momentum solve, bounds the rate, so degree 2 is the cheapest.
-/// `FBI_FLUID_BLOCK` (experiments)
-/// overrides the velocity solver (`jacobi`, `cheb<k>`, `ilu0`, `amg`) and
-/// the pressure V-cycles (`pc<k>`), comma separated.
-fn block_params() -> SaddleParams {
-    let mut p = SaddleParams {
-        velocity: crate::linalg::VelocitySolver::Chebyshev {
-            degree: 2,
-            ratio: 30.0,
-        },
-        ..Default::default()
-    };
-    if let Ok(v) = std::env::var("FBI_FLUID_BLOCK") {
-        for tok in v.split(',') {
-            if tok == "jacobi" {
-                p.velocity = crate::linalg::VelocitySolver::Jacobi;
-            } else if tok == "ilu0" {
-                p.velocity = crate::linalg::VelocitySolver::Ilu0;
-            } else if tok == "amg" {
-                p.velocity = crate::linalg::VelocitySolver::Amg(Default::default());
-            } else if let Some(k) = tok.strip_prefix("cheb").and_then(|k| k.parse().ok()) {
-                p.velocity = crate::linalg::VelocitySolver::Chebyshev {
-                    degree: k,
-                    ratio: 30.0,
-                };
-            } else if let Some(k) = tok.strip_prefix("pc").and_then(|k| k.parse().ok()) {
-                p.pressure_cycles = k;
-            } else if tok == "diag" {
-                p.schur_diagonal = crate::linalg::SchurDiagonal::Diagonal;
-            }
+/// The block preconditioner of [`LinearSolverKind::BlockFgmres`] (and of
+/// `Auto` above [`AUTO_DIRECT_MAX_UNKNOWNS`]), read from `system/fvSolution`
+/// `nativeFluid { blockPreconditioner { ... } }`:
+///
+/// ```text
+/// blockPreconditioner
+/// {
+///     velocity        chebyshev;  // jacobi | chebyshev | ilu0 | amg
+///     chebyshevDegree 2;
+///     pressureCycles  1;
+///     schurDiagonal   rowSum;     // rowSum | diagonal
+/// }
+/// ```
+///
+/// The defaults are [`SaddleParams::default`] with a Chebyshev polynomial
+/// of degree 2 on the momentum block. Measured on the obstacle at 48x16x16
+/// (CN, dt 1e-3, FGMRES iterations per step over 3 Newton iterations):
+/// Chebyshev 1: 82, 2: 42, 3: 43, Jacobi: 61; two pressure V-cycles
+/// instead of one: 55. The Schur approximation, not the momentum solve,
+/// bounds the rate, so degree 2 is the cheapest.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(default, deny_unknown_fields, rename_all = "camelCase")]
+pub struct BlockPreconditioner {
+    /// Solver of the momentum block. Default `chebyshev`.
+    pub velocity: VelocityBlockSolver,
+    /// Degree of the Chebyshev polynomial (`velocity chebyshev` only), at
+    /// least 1. Default 2.
+    #[serde(deserialize_with = "at_least_one")]
+    pub chebyshev_degree: usize,
+    /// AMG V-cycles per solve of the approximate Schur complement, at
+    /// least 1. Default 1.
+    #[serde(deserialize_with = "at_least_one")]
+    pub pressure_cycles: usize,
+    /// The diagonal standing for the momentum block inside the Schur
+    /// approximation. Default `rowSum`.
+    pub schur_diagonal: SchurDiagonalChoice,
+}
+
+/// The momentum-block solver of [`BlockPreconditioner`]
+/// ([`crate::linalg::VelocitySolver`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "camelCase")]
+pub enum VelocityBlockSolver {
+    /// `diag(A)^{-1}`.
+    Jacobi,
+    /// A Chebyshev polynomial in `diag(A)^{-1} A` (spectrum ratio 30).
+    Chebyshev,
+    /// ILU(0) of `A`.
+    Ilu0,
+    /// One AMG V-cycle on `A` (default AMG parameters).
+    Amg,
+}
+
+/// The diagonal of `A` in the Schur approximation of [`BlockPreconditioner`]
+/// ([`crate::linalg::SchurDiagonal`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "camelCase")]
+pub enum SchurDiagonalChoice {
+    /// `sum_j |a_ij|` (SIMPLEC-like, the lumped mass).
+    RowSum,
+    /// `a_ii` (SIMPLE).
+    Diagonal,
+}
+
+fn at_least_one<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+    let k = <usize as serde::Deserialize>::deserialize(d)?;
+    if k == 0 {
+        return Err(serde::de::Error::custom("must be at least 1"));
+    }
+    Ok(k)
+}
+
+impl Default for BlockPreconditioner {
+    fn default() -> Self {
+        BlockPreconditioner {
+            velocity: VelocityBlockSolver::Chebyshev,
+            chebyshev_degree: 2,
+            pressure_cycles: 1,
+            schur_diagonal: SchurDiagonalChoice::RowSum,
         }
     }
-    p
+}
+
+impl BlockPreconditioner {
+    /// The parameters of [`SaddlePointPreconditioner`].
+    pub fn saddle_params(&self) -> SaddleParams {
+        use crate::linalg::{SchurDiagonal, VelocitySolver};
+        SaddleParams {
+            velocity: match self.velocity {
+                VelocityBlockSolver::Jacobi => VelocitySolver::Jacobi,
+                VelocityBlockSolver::Chebyshev => VelocitySolver::Chebyshev {
+                    degree: self.chebyshev_degree,
+                    ratio: 30.0,
+                },
+                VelocityBlockSolver::Ilu0 => VelocitySolver::Ilu0,
+                VelocityBlockSolver::Amg => VelocitySolver::Amg(Default::default()),
+            },
+            pressure_cycles: self.pressure_cycles,
+            schur_diagonal: match self.schur_diagonal {
+                SchurDiagonalChoice::RowSum => SchurDiagonal::AbsRowSum,
+                SchurDiagonalChoice::Diagonal => SchurDiagonal::Diagonal,
+            },
+            ..Default::default()
+        }
+    }
 }
 
 impl BlockFgmres {
@@ -442,7 +526,7 @@ impl BlockFgmres {
     fn refresh(&mut self, m: &CsrRef) -> Result<(), LinearError> {
         match &mut self.pre {
             Some(p) => p.update(m),
-            None => SaddlePointPreconditioner::new(m, block_params()).map(|p| {
+            None => SaddlePointPreconditioner::new(m, self.saddle).map(|p| {
                 self.pre = Some(p);
             }),
         }

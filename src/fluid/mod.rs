@@ -49,7 +49,10 @@ mod sparse;
 
 pub use bc::{FluidBcs, PatchBc, PressureReference, TimeFunction, TimeFunctionError, VelocityBc};
 pub use element::tau;
-pub use linear::{LinearError, LinearSolverKind, DEFAULT_BLOCK_FGMRES, DEFAULT_GMRES};
+pub use linear::{
+    BlockPreconditioner, LinearError, LinearSolverKind, SchurDiagonalChoice, VelocityBlockSolver,
+    DEFAULT_BLOCK_FGMRES, DEFAULT_GMRES,
+};
 pub use settings::NativeFluidSettings;
 pub use solver::{
     BodyForce, CouplingHook, CouplingTerms, FluidParams, FluidSolver, FluidState, HookContext,

@@ -5,15 +5,24 @@
 //! nativeFluid
 //! {
 //!     convection  off;    // unsteady Stokes: one linear solve per step
+//!     blockPreconditioner // of the FGMRES solver of large systems
+//!     {
+//!         velocity        chebyshev;  // jacobi | chebyshev | ilu0 | amg
+//!         chebyshevDegree 2;
+//!         pressureCycles  1;
+//!         schurDiagonal   rowSum;     // rowSum | diagonal
+//!     }
 //! }
 //! ```
 //!
-//! Unknown keywords are refused (with a did-you-mean hint).
+//! Every entry is optional (the defaults are shown). Unknown keywords and
+//! values are refused (with a did-you-mean hint or the allowed list).
 
 use std::path::Path;
 
 use serde::Deserialize;
 
+use super::linear::BlockPreconditioner;
 use super::FluidParams;
 use crate::foam::FoamError;
 
@@ -26,6 +35,12 @@ pub struct NativeFluidSettings {
     /// per step ([`FluidParams::convection`]).
     #[serde(default = "yes")]
     pub convection: bool,
+    /// The block preconditioner of block-preconditioned FGMRES
+    /// ([`FluidParams::block_preconditioner`]), the solver of systems above
+    /// [`AUTO_DIRECT_MAX_UNKNOWNS`](super::linear::AUTO_DIRECT_MAX_UNKNOWNS)
+    /// unknowns. Default [`BlockPreconditioner::default`].
+    #[serde(default, rename = "blockPreconditioner")]
+    pub block_preconditioner: BlockPreconditioner,
 }
 
 fn yes() -> bool {
@@ -34,7 +49,10 @@ fn yes() -> bool {
 
 impl Default for NativeFluidSettings {
     fn default() -> Self {
-        NativeFluidSettings { convection: true }
+        NativeFluidSettings {
+            convection: true,
+            block_preconditioner: BlockPreconditioner::default(),
+        }
     }
 }
 
@@ -56,6 +74,7 @@ impl NativeFluidSettings {
     /// Applies the settings to solver parameters.
     pub fn apply(&self, params: &mut FluidParams) {
         params.convection = self.convection;
+        params.block_preconditioner = self.block_preconditioner;
     }
 }
 
@@ -83,5 +102,55 @@ mod tests {
         let d = case_with("nativeFluid\n{\n    convektion off;\n}\n");
         let e = NativeFluidSettings::read(d.path()).unwrap_err().to_string();
         assert!(e.contains("convektion") && e.contains("fvSolution"), "{e}");
+    }
+
+    /// The default is what `block_params()` hard-coded before the setting
+    /// existed: [`SaddleParams::default`] with Chebyshev of degree 2.
+    #[test]
+    fn default_block_preconditioner_is_the_former_hard_coded_one() {
+        use crate::linalg::{SaddleParams, VelocitySolver};
+        let former = SaddleParams {
+            velocity: VelocitySolver::Chebyshev {
+                degree: 2,
+                ratio: 30.0,
+            },
+            ..Default::default()
+        };
+        assert_eq!(BlockPreconditioner::default().saddle_params(), former);
+        assert_eq!(
+            NativeFluidSettings::default().block_preconditioner,
+            BlockPreconditioner::default()
+        );
+        let mut p = FluidParams::default();
+        NativeFluidSettings::default().apply(&mut p);
+        assert_eq!(p.block_preconditioner.saddle_params(), former);
+    }
+
+    #[test]
+    fn reads_block_preconditioner_and_refuses_unknown_values() {
+        use super::super::linear::{SchurDiagonalChoice, VelocityBlockSolver};
+        let d = case_with(
+            "nativeFluid\n{\n    blockPreconditioner\n    {\n        velocity jacobi;\n        \
+             pressureCycles 2;\n        schurDiagonal diagonal;\n    }\n}\n",
+        );
+        let b = NativeFluidSettings::read(d.path())
+            .unwrap()
+            .block_preconditioner;
+        assert_eq!(b.velocity, VelocityBlockSolver::Jacobi);
+        assert_eq!(b.chebyshev_degree, 2);
+        assert_eq!(b.pressure_cycles, 2);
+        assert_eq!(b.schur_diagonal, SchurDiagonalChoice::Diagonal);
+        let d = case_with("nativeFluid\n{\n    blockPreconditioner { velocity gauss; }\n}\n");
+        let e = NativeFluidSettings::read(d.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("fvSolution:3") && e.contains("gauss") && e.contains("chebyshev"),
+            "{e}"
+        );
+        let d = case_with("nativeFluid\n{\n    blockPreconditioner { pressureCycles 0; }\n}\n");
+        let e = NativeFluidSettings::read(d.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("fvSolution:3") && e.contains("at least 1"),
+            "{e}"
+        );
     }
 }

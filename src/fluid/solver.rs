@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use super::bc::FluidBcs;
 use super::element::{element_kernel_with, gauss_points, ElementData, Geometry, KernelParams};
-use super::linear::{LinearSolver, LinearSolverKind, LinearStats};
+use super::linear::{BlockPreconditioner, LinearSolver, LinearSolverKind, LinearStats};
 use super::sparse::{Pattern, SharedMut, NDOF};
 use super::FluidError;
 use crate::mesh::HexMesh;
@@ -219,6 +219,9 @@ pub struct FluidParams {
     /// Linear solver; `Auto` picks LU for small and block-preconditioned
     /// FGMRES for large systems.
     pub linear: LinearSolverKind,
+    /// The block preconditioner of block-preconditioned FGMRES. Default
+    /// [`BlockPreconditioner::default`].
+    pub block_preconditioner: BlockPreconditioner,
 }
 
 impl Default for FluidParams {
@@ -232,6 +235,7 @@ impl Default for FluidParams {
             stabilisation: Stabilisation::default(),
             newton: NewtonParams::default(),
             linear: LinearSolverKind::Auto,
+            block_preconditioner: BlockPreconditioner::default(),
         }
     }
 }
@@ -490,7 +494,12 @@ impl JacobianCache {
 
 /// The linear solver `params` ask for, bound to `pattern`.
 fn linear_solver(params: &FluidParams, pattern: &Pattern) -> LinearSolver {
-    LinearSolver::new(params.linear, &pattern.row_ptr, &pattern.col)
+    LinearSolver::with_block(
+        params.linear,
+        &params.block_preconditioner,
+        &pattern.row_ptr,
+        &pattern.col,
+    )
 }
 
 /// The Newton iterate of the step being solved (per step, refreshed every
@@ -768,6 +777,13 @@ impl FluidSolver {
     /// "direct", "gmres-ilu0" or "fgmres-block": the solver `Auto` resolved to.
     pub fn linear_solver_name(&self) -> &'static str {
         self.jacobian.linear.name()
+    }
+
+    /// The block preconditioner's settings when the linear solver is
+    /// block-preconditioned FGMRES ("fgmres-block"), else None.
+    pub fn block_preconditioner(&self) -> Option<BlockPreconditioner> {
+        matches!(self.jacobian.linear, LinearSolver::Block(_))
+            .then_some(self.params.block_preconditioner)
     }
 
     /// Time of the accepted state.

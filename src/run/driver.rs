@@ -398,6 +398,7 @@ fn initial_profile(scene: &Scene) -> Profile {
     p.fluid.mode = match (&scene.fluid, &scene.flow) {
         (Some(f), _) => {
             p.fluid.linear_solver = f.solver.linear_solver_name().into();
+            p.fluid.block_preconditioner = f.solver.block_preconditioner();
             "native".into()
         }
         (None, Some(_)) => "prescribed".into(),

@@ -20,6 +20,10 @@ pub struct FluidProfile {
     pub mode: String,
     /// Linear solver of the native fluid ("direct", "gmres-ilu0", ...).
     pub linear_solver: String,
+    /// Settings of the block preconditioner (`nativeFluid {
+    /// blockPreconditioner { ... } }`) when `linear_solver` is
+    /// "fgmres-block".
+    pub block_preconditioner: Option<crate::fluid::BlockPreconditioner>,
     /// Time steps with a fluid solve.
     pub solves: u64,
     /// Time steps whose velocity was evaluated from the prescribed function.
