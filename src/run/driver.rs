@@ -14,8 +14,8 @@
 //! the named beam monitors, and the time of search, segmentation,
 //! integration, fluid solve, beam solve and output). A failed step (a solver
 //! that does not converge, a non-finite value) stops the run: the last good
-//! state is written as `*_last_good.vtu` and the error names step, time and
-//! residual history.
+//! state is written as `*_last_good.vtu` and the error
+//! ([`RunError::StepFailed`]) names step, time and residual history.
 //!
 //! Written times (write steps, the last step, the step a signal stopped
 //! at, and the start) also write a restart file after their monitor row
@@ -29,14 +29,14 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::output::{write_beams_vtu, write_fluid_vtu};
+use super::error::{LastGood, RunError, StepFailure};
 use super::profile::{peak_memory_bytes, Profile};
 use super::restart::{self, RestartAt};
 use super::scene::{Scene, SceneKind};
 use crate::beam::config::{Analysis, MonitorSample};
-use crate::beam::BeamError;
-use crate::coupling::{CouplingStepReport, StepError};
+use crate::coupling::CouplingStepReport;
 use crate::fluid::StepStats;
+use crate::output::{write_beams_vtu, write_fluid_vtu};
 use crate::output::{Monitor, PvdSeries};
 
 /// Options of `fbi run`.
@@ -183,17 +183,19 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
             Ok(r) => r,
             Err(e) => {
                 bar.finish_and_clear();
-                let written = write_last_good(&out, &scene);
-                return Err(anyhow::anyhow!(
-                    "{}: step {step} (t = {:e}) failed: {}; last good state (t = {t_old:e}) {}",
-                    case.display(),
-                    t_old + dt,
-                    describe(&e),
-                    match written {
-                        Ok(files) => format!("written to {}", files.join(", ")),
-                        Err(w) => format!("could not be written: {w:#}"),
-                    }
-                ));
+                let last_good = match write_last_good(&out, &scene) {
+                    Ok(files) => LastGood::Written { files },
+                    Err(w) => LastGood::NotWritten(w),
+                };
+                return Err(RunError::StepFailed {
+                    case: case.clone(),
+                    step,
+                    time: t_old + dt,
+                    failure: e,
+                    last_good_time: t_old,
+                    last_good,
+                }
+                .into());
             }
         };
         rec.step = step;
@@ -330,14 +332,12 @@ fn resume(
     };
     let from = restart::load(&base, scene, dt)?;
     for step in from.step + 1..=target.step {
-        advance(scene, dt).map_err(|e| {
-            anyhow::anyhow!(
-                "{}: recomputing step {step} on the way from {} to {}: {}",
-                scene.case.display(),
-                base.display(),
-                path.display(),
-                describe(&e)
-            )
+        advance(scene, dt).map_err(|failure| RunError::ReplayFailed {
+            case: scene.case.clone(),
+            step,
+            from: base.clone(),
+            to: path.clone(),
+            failure,
         })?;
         // As the uninterrupted run did (should a scheduled file be missing).
         if let (true, Some(f)) = (
@@ -498,36 +498,14 @@ fn current_time(scene: &Scene) -> f64 {
     }
 }
 
-/// Why a step failed, with the residual history of the failing solver.
-enum Failure {
-    Fluid(crate::fluid::FluidError),
-    Beam(BeamError),
-    Coupled(StepError),
-}
-
-fn describe(f: &Failure) -> String {
-    let beam = |e: &BeamError| match e {
-        BeamError::NotConverged { history, .. } => {
-            format!("beams: {e}; residual history {history:?}")
-        }
-        e => format!("beams: {e}"),
-    };
-    match f {
-        Failure::Fluid(e) => format!("fluid: {e}"),
-        Failure::Beam(e) => beam(e),
-        Failure::Coupled(StepError::Beam(e)) => beam(e),
-        Failure::Coupled(e) => e.to_string(),
-    }
-}
-
 /// One step of the scene.
-fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
+fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, StepFailure> {
     let mut rec = StepRecord::default();
     match scene.kind {
         SceneKind::Fluid => {
             let f = scene.fluid.as_mut().expect("fluid scene");
             let t = Instant::now();
-            rec.fluid = Some(f.solver.step(dt).map_err(Failure::Fluid)?);
+            rec.fluid = Some(f.solver.step(dt).map_err(StepFailure::Fluid)?);
             rec.t_fluid = t.elapsed().as_secs_f64();
         }
         SceneKind::Beams => {
@@ -536,7 +514,7 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
             let t = Instant::now();
             let r = b.model.advance().map_err(|e| {
                 b.model.system.set_state(saved);
-                Failure::Beam(e)
+                StepFailure::Beam(e)
             })?;
             rec.t_beam = t.elapsed().as_secs_f64();
             rec.beam_iterations = r.iterations;
@@ -559,7 +537,7 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
                     if f.flow.time() != t0 {
                         let _ = f.flow.advance(t0 - f.flow.time());
                     }
-                    Failure::Coupled(e)
+                    StepFailure::Coupled(e)
                 })?;
             rec.flow_evaluated = true;
             let sys = &b.model.system;
@@ -580,7 +558,7 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
             let r = c
                 .algorithm
                 .step(&mut f.solver, &mut b.model, &mut c.coupler, &c.bins, dt)
-                .map_err(Failure::Coupled)?;
+                .map_err(StepFailure::Coupled)?;
             let sys = &b.model.system;
             record_coupled(&mut rec, r, || {
                 c.coupler
@@ -793,23 +771,23 @@ fn write_step(
 }
 
 /// Writes the current (last good) states outside the series.
-fn write_last_good(out: &Path, scene: &Scene) -> anyhow::Result<Vec<String>> {
+fn write_last_good(out: &Path, scene: &Scene) -> anyhow::Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     if let Some(f) = &scene.fluid {
         let p = out.join("fluid_last_good.vtu");
         write_fluid_vtu(&p, &f.solver)?;
-        files.push(p.display().to_string());
+        files.push(p);
     }
     if let Some(f) = &scene.flow {
         let p = out.join("fluid_last_good.vtu");
         write_flow_vtu(&p, &f.flow)?;
-        files.push(p.display().to_string());
+        files.push(p);
     }
     if let Some(b) = &scene.beams {
         let p = out.join("beams_last_good.vtu");
         let sys = &b.model.system;
         write_beams_vtu(&p, sys, sys.state(), &b.radii)?;
-        files.push(p.display().to_string());
+        files.push(p);
     }
     Ok(files)
 }

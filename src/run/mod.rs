@@ -15,12 +15,14 @@
 //! same states (bit for bit, see [`restart`]), no duplicate monitor rows.
 
 pub mod driver;
+pub mod error;
 pub mod prescribed;
 pub mod profile;
 pub mod restart;
 pub mod scene;
 
 pub use driver::{install_stop_handler, run_scene, RunOptions, RunSummary};
+pub use error::{LastGood, RunError, StepFailure};
 pub use profile::{peak_memory_bytes, reset_peak_memory, Profile};
 pub use restart::RestartAt;
 pub use scene::{

@@ -16,7 +16,7 @@ use anyhow::Context;
 use serde::Serialize;
 
 use crate::verify::coupling::copy_case;
-use crate::run::{run_case, RunOptions};
+use crate::run::{run_case, RunError, RunOptions};
 
 /// The base cases of the suite, shrunk to run in about a second.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -358,7 +358,7 @@ pub fn run_variant(v: &Variant, scratch: &Path, keep: bool) -> anyhow::Result<Ou
     let out = dir.join("fbi/native");
     let status = match &result {
         Ok(_) => Status::Finished,
-        Err(e) => classify(&format!("{e:#}")),
+        Err(e) => classify(e),
     };
     let mon = read_monitor(&out.join("monitor.csv"))?;
     let mut o = Outcome {
@@ -421,19 +421,22 @@ pub fn run_variant(v: &Variant, scratch: &Path, keep: bool) -> anyhow::Result<Ou
     Ok(o)
 }
 
-/// Splits the driver's failure message: `CASE: step N (t = T) failed:
-/// REASON; last good state ...`. Anything else happened before the first step.
-fn classify(msg: &str) -> Status {
-    let re = regex::Regex::new(r"step (\d+) \(t = ([^)]+)\) failed: (.*?); last good state")
-        .expect("valid regex");
-    match re.captures(msg) {
-        Some(c) => Status::Diverged {
-            step: c[1].parse().unwrap_or(0),
-            time: c[2].trim().parse().unwrap_or(f64::NAN),
-            reason: shorten(&c[3]),
+/// A failed step of the time loop ([`RunError::StepFailed`]) is a
+/// divergence at that step; any other error happened before the first step.
+fn classify(err: &anyhow::Error) -> Status {
+    match err.downcast_ref::<RunError>() {
+        Some(RunError::StepFailed {
+            step,
+            time,
+            failure,
+            ..
+        }) => Status::Diverged {
+            step: *step,
+            time: *time,
+            reason: shorten(&failure.to_string()),
         },
-        None => Status::Refused {
-            reason: shorten(msg),
+        _ => Status::Refused {
+            reason: shorten(&format!("{err:#}")),
         },
     }
 }
@@ -582,16 +585,48 @@ mod tests {
 
     #[test]
     fn failure_messages_are_split() {
-        let s = classify("case: step 12 (t = 1.2e-2) failed: fluid: step 12 (t = 0.012): Newton did not converge; residuals [1.0, 2.0]; last good state (t = 1.1e-2) written to x");
+        use crate::fluid::FluidError;
+        use crate::run::{LastGood, StepFailure};
+        let failed = RunError::StepFailed {
+            case: "case".into(),
+            step: 12,
+            time: 1.2e-2,
+            failure: StepFailure::Fluid(FluidError::NotConverged {
+                step: 12,
+                time: 0.012,
+                residuals: vec![1.0, 2.0],
+            }),
+            last_good_time: 1.1e-2,
+            last_good: LastGood::Written {
+                files: vec!["x".into()],
+            },
+        };
+        let s = classify(&anyhow::Error::from(failed));
         let Status::Diverged { step, time, reason } = s else {
             panic!("{s:?}")
         };
         assert_eq!((step, time), (12, 1.2e-2));
-        assert!(reason.starts_with("fluid: step 12"), "{reason}");
+        assert_eq!(
+            reason,
+            "fluid: step 12 (t = 0.012): Newton did not converge; residuals [1.0, 2.0]"
+        );
+        // A message that only looks like a failed step is not one.
         assert!(matches!(
-            classify("case/system/controlDict:3:1: deltaT: must be positive"),
+            classify(&anyhow::anyhow!(
+                "case: step 12 (t = 1.2e-2) failed: x; last good state (t = 1.1e-2) written to x"
+            )),
             Status::Refused { .. }
         ));
+        let refused = classify(
+            &anyhow::anyhow!("deltaT: must be positive").context("case/system/controlDict:3:1"),
+        );
+        let Status::Refused { reason } = refused else {
+            panic!("{refused:?}")
+        };
+        assert_eq!(
+            reason,
+            "case/system/controlDict:3:1: deltaT: must be positive"
+        );
         let long = format!("residuals [{}]", vec!["1.0"; 100].join(", "));
         assert!(shorten(&long).len() < 100 && shorten(&long).ends_with("...]"));
     }
