@@ -17,8 +17,8 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
 
-use crate::foam::blockmesh::render_value;
 use crate::foam::dict::{FoamFile, Tok, Token};
+use crate::foam::write::render_value;
 use crate::mesh::topology::TopologyError;
 use crate::mesh::{BoundaryFace, HexMesh, Patch, HEX_FACES};
 

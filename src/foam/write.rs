@@ -423,6 +423,85 @@ fn write_numeric(n: &NumList, out: &mut String, counted: Count) {
     out.push(')');
 }
 
+/// Writes a value back in dictionary syntax on one line: the pass-through
+/// entries of a patch (blockMeshDict `boundary`, polyMesh `boundary`) that
+/// fbi keeps as text and writes back unchanged.
+pub(crate) fn render_value(v: &Value) -> String {
+    match v {
+        Value::Tokens(t) => render_tokens(t),
+        Value::Dict(d) => render_dict(d),
+    }
+}
+
+fn render_dict(d: &Dict) -> String {
+    let mut s = String::from("{ ");
+    for e in &d.entries {
+        s.push_str(&e.key);
+        match &e.value {
+            Value::Tokens(t) => {
+                s.push(' ');
+                s.push_str(&render_tokens(t));
+                s.push_str("; ");
+            }
+            Value::Dict(d) => {
+                s.push(' ');
+                s.push_str(&render_dict(d));
+                s.push(' ');
+            }
+        }
+    }
+    s.push('}');
+    s
+}
+
+fn render_tokens(t: &[Tok]) -> String {
+    t.iter()
+        .map(|t| render_token(&t.token))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn render_token(t: &Token) -> String {
+    match t {
+        Token::Word(w) => w.clone(),
+        Token::Str(s) => format!("\"{s}\""),
+        Token::Int(i) => i.to_string(),
+        Token::Float(x) => format!("{x:?}"),
+        Token::List(l) => format!("({})", render_tokens(l)),
+        Token::Bracket(l) => format!("[{}]", render_tokens(l)),
+        Token::Dict(d) => render_dict(d),
+        Token::Var(v) => format!("${v}"),
+        Token::Directive(d) => format!("#{d}"),
+        Token::Verbatim(v) => format!("#{{{v}#}}"),
+        Token::Punct(c) => c.to_string(),
+        Token::Numeric(n) => {
+            let width = match &n.shape {
+                NumShape::Tuples(w) => *w,
+                _ => 1,
+            };
+            let num = |x: f64| {
+                if n.integer {
+                    (x as i64).to_string()
+                } else {
+                    format!("{x:?}")
+                }
+            };
+            let items: Vec<String> = n
+                .elements()
+                .map(|e| {
+                    let inner: Vec<String> = e.iter().map(|&x| num(x)).collect();
+                    match (&n.shape, width) {
+                        (NumShape::Flat, _) => inner.join(" "),
+                        (NumShape::Ragged(_), _) => format!("{}({})", e.len(), inner.join(" ")),
+                        _ => format!("({})", inner.join(" ")),
+                    }
+                })
+                .collect();
+            format!("({})", items.join(" "))
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -474,6 +553,24 @@ empty ();
         assert_eq!(a.body, b.body, "{text}");
         assert_eq!(a.header_word("object").as_deref(), Some("test"));
         assert!(text.contains("a               1;\n"), "{text}");
+    }
+
+    #[test]
+    fn values_render_on_one_line() {
+        let f = parse_str(
+            "p { type cyclic; neighbourPatch \"q\"; rotationAxis (0 0 1); angle 1.5; sub { n 2; } }",
+            "p",
+        )
+        .unwrap();
+        let Value::Dict(p) = &f.body.entries[0].value else {
+            panic!("{:?}", f.body)
+        };
+        let rendered: Vec<String> = p.entries.iter().map(|e| render_value(&e.value)).collect();
+        assert_eq!(
+            rendered,
+            ["cyclic", "\"q\"", "(0 0 1)", "1.5", "{ n 2; }"],
+            "{p:?}"
+        );
     }
 
     #[test]

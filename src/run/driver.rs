@@ -146,8 +146,8 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
         restarted_from,
         replayed_steps: replayed,
         end_time: current_time(&scene),
-        cells: scene_mesh(&scene).map_or(0, |m| m.n_cells()),
-        points: scene_mesh(&scene).map_or(0, |m| m.n_points()),
+        cells: scene.fluid_mesh().map_or(0, |m| m.n_cells()),
+        points: scene.fluid_mesh().map_or(0, |m| m.n_points()),
         beam_elements: scene
             .beams
             .as_ref()
@@ -457,15 +457,6 @@ fn accumulate(p: &mut Profile, r: &StepRecord) {
     p.beams.solves += r.beam_solves as u64;
     p.output.seconds += r.t_output;
     p.output.monitor_seconds += r.t_monitor;
-}
-
-/// The fluid mesh of the scene (solved or prescribed flow).
-pub(super) fn scene_mesh(scene: &Scene) -> Option<&crate::mesh::HexMesh> {
-    match (&scene.fluid, &scene.flow) {
-        (Some(f), _) => Some(f.solver.mesh()),
-        (None, Some(f)) => Some(f.flow.mesh()),
-        (None, None) => None,
-    }
 }
 
 /// Step size and number of steps of the scene.

@@ -119,7 +119,7 @@ fn meta(scene: &Scene, step: u64, time: f64, delta_t: f64, fresh_solver: bool) -
         time,
         delta_t,
         fresh_solver: fresh_solver || scene.fluid.is_none(),
-        mesh: super::driver::scene_mesh(scene).map(|m| MeshSize {
+        mesh: scene.fluid_mesh().map(|m| MeshSize {
             points: m.n_points(),
             cells: m.n_cells(),
         }),

@@ -74,6 +74,17 @@ pub struct Scene {
     pub flow: Option<FlowScene>,
 }
 
+impl Scene {
+    /// The fluid mesh of the scene (solved or prescribed flow).
+    pub fn fluid_mesh(&self) -> Option<&HexMesh> {
+        match (&self.fluid, &self.flow) {
+            (Some(f), _) => Some(f.solver.mesh()),
+            (None, Some(f)) => Some(f.flow.mesh()),
+            (None, None) => None,
+        }
+    }
+}
+
 /// The mesh of a case: from `system/blockMeshDict` when it exists, else
 /// from `constant/polyMesh`; `None` when the case has neither.
 pub fn find_mesh(case: &Path) -> anyhow::Result<Option<HexMesh>> {

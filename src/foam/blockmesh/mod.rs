@@ -24,7 +24,6 @@ use std::path::{Path, PathBuf};
 
 pub use edges::EdgeShape;
 pub use grading::{Grading, GradingSection};
-pub(crate) use spec::render_value;
 
 use crate::foam::dict::Span;
 

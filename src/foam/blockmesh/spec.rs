@@ -6,7 +6,8 @@ use std::path::Path;
 use super::edges::{Arc, EdgeShape, SMALL};
 use super::v3::{add, cross, dot, mag, scale, sub, V3};
 use super::{BlockMeshError, BlockMeshSpec, BlockSpec, EdgeSpec, Grading, Loc, PatchSpec};
-use crate::foam::dict::{Dict, FoamFile, NumShape, Span, Tok, Token, Value};
+use crate::foam::dict::{Dict, FoamFile, Span, Tok, Token, Value};
+use crate::foam::write::render_value;
 use crate::mesh::HEX_FACES;
 
 type Result<T> = std::result::Result<T, BlockMeshError>;
@@ -852,83 +853,6 @@ fn read_old_patches(
         i += 3;
     }
     Ok(patches)
-}
-
-/// Writes a value back in dictionary syntax (for pass-through patch entries).
-pub(crate) fn render_value(v: &Value) -> String {
-    match v {
-        Value::Tokens(t) => render_tokens(t),
-        Value::Dict(d) => render_dict(d),
-    }
-}
-
-fn render_dict(d: &Dict) -> String {
-    let mut s = String::from("{ ");
-    for e in &d.entries {
-        s.push_str(&e.key);
-        match &e.value {
-            Value::Tokens(t) => {
-                s.push(' ');
-                s.push_str(&render_tokens(t));
-                s.push_str("; ");
-            }
-            Value::Dict(d) => {
-                s.push(' ');
-                s.push_str(&render_dict(d));
-                s.push(' ');
-            }
-        }
-    }
-    s.push('}');
-    s
-}
-
-fn render_tokens(t: &[Tok]) -> String {
-    t.iter()
-        .map(|t| render_token(&t.token))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
-fn render_token(t: &Token) -> String {
-    match t {
-        Token::Word(w) => w.clone(),
-        Token::Str(s) => format!("\"{s}\""),
-        Token::Int(i) => i.to_string(),
-        Token::Float(x) => format!("{x:?}"),
-        Token::List(l) => format!("({})", render_tokens(l)),
-        Token::Bracket(l) => format!("[{}]", render_tokens(l)),
-        Token::Dict(d) => render_dict(d),
-        Token::Var(v) => format!("${v}"),
-        Token::Directive(d) => format!("#{d}"),
-        Token::Verbatim(v) => format!("#{{{v}#}}"),
-        Token::Punct(c) => c.to_string(),
-        Token::Numeric(n) => {
-            let width = match &n.shape {
-                NumShape::Tuples(w) => *w,
-                _ => 1,
-            };
-            let num = |x: f64| {
-                if n.integer {
-                    (x as i64).to_string()
-                } else {
-                    format!("{x:?}")
-                }
-            };
-            let items: Vec<String> = n
-                .elements()
-                .map(|e| {
-                    let inner: Vec<String> = e.iter().map(|&x| num(x)).collect();
-                    match (&n.shape, width) {
-                        (NumShape::Flat, _) => inner.join(" "),
-                        (NumShape::Ragged(_), _) => format!("{}({})", e.len(), inner.join(" ")),
-                        _ => format!("({})", inner.join(" ")),
-                    }
-                })
-                .collect();
-            format!("({})", items.join(" "))
-        }
-    }
 }
 
 #[cfg(test)]
