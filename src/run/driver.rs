@@ -111,86 +111,188 @@ struct StepRecord {
     t_step: f64,
 }
 
-/// Runs a built scene to its end.
+/// Runs a built scene to its end: set-up (output directory, monitor and
+/// series, fresh or continued from a restart file), the start written, one
+/// `Run::step` per time step until the end or a stop signal, and the
+/// summary.
 pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let wall = Instant::now();
-    let case = scene.case.clone();
-    let out = case.join("fbi/native");
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let (dt, n_steps) = time_steps(&scene, opts)?;
-    for w in setup_warnings(&scene) {
-        eprintln!("fbi: warning: {w}");
+    let mut run = Run::set_up(&mut scene, opts)?;
+    if run.summary.restarted_from.is_none() {
+        run.write_start(&scene)?;
     }
-    let header = columns(&scene, &StepRecord::default());
-    let names: Vec<&str> = header.iter().map(|c| c.0.as_str()).collect();
-    let mut prof = initial_profile(&scene);
-    let (first_step, restarted_from, replayed, mut monitor, mut pvd) = match opts.restart {
-        Some(at) => {
-            let r = resume(&out, at, &mut scene, dt, n_steps)?;
-            let monitor = Monitor::resume(out.join("monitor.csv"), &names, r.time)?;
-            let pvd = PvdSeries::resume(out.join("run.pvd"), r.time)?;
-            (r.step, Some(r.time), r.replayed, monitor, pvd)
+    let mut progress = Progress::new(opts.progress, run.first_step, run.n_steps);
+    for step in run.first_step + 1..=run.n_steps {
+        run.step(&mut scene, step, &mut progress)?;
+        if run.summary.interrupted.is_some() {
+            break;
         }
-        None => (
-            0,
-            None,
-            0,
-            Monitor::create(out.join("monitor.csv"), &names)?,
-            PvdSeries::new(out.join("run.pvd")),
-        ),
-    };
-    let mut summary = RunSummary {
-        case: case.clone(),
-        kind: scene.kind,
-        steps: first_step,
-        restarted_from,
-        replayed_steps: replayed,
-        end_time: current_time(&scene),
-        cells: scene.fluid_mesh().map_or(0, |m| m.n_cells()),
-        points: scene.fluid_mesh().map_or(0, |m| m.n_points()),
-        beam_elements: scene
-            .beams
-            .as_ref()
-            .map_or(0, |b| b.model.system.elements.len()),
-        written: 0,
-        interrupted: None,
-        wall_seconds: 0.0,
-        output: out.clone(),
-        segments_range: None,
-        geometry_rebuilt_steps: 0,
-        geometry_reused_steps: 0,
-        mean_coupling_seconds: 0.0,
-        mean_fluid_seconds: 0.0,
-        profile: Profile::default(),
-    };
-    if restarted_from.is_none() {
-        let t_out = Instant::now();
-        write_step(&out, &mut pvd, &scene, 0, summary.end_time)?;
-        restart::write(&out, &scene, 0, summary.end_time, dt, true)?;
-        prof.output.seconds += t_out.elapsed().as_secs_f64();
-        prof.output.writes += 1;
-        summary.written += 1;
     }
-    let bar = progress_bar(opts.progress, n_steps);
-    bar.set_position(first_step);
-    // Without a terminal (logs, CI) a line every LOG_INTERVAL instead of the bar.
-    let mut log = (!opts.progress).then(|| LogProgress::new(first_step));
-    let (mut t_coupling, mut t_fluid) = (0.0, 0.0);
-    for step in first_step + 1..=n_steps {
+    progress.bar.finish_and_clear();
+    run.finish(&scene, wall)
+}
+
+/// A run in progress: where it writes, the monitor and the series it
+/// appends to, its tallies. The scene it advances stays with the caller.
+struct Run {
+    out: PathBuf,
+    dt: f64,
+    n_steps: u64,
+    /// The step the loop starts after (0, or the restart file's).
+    first_step: u64,
+    monitor: Monitor,
+    pvd: PvdSeries,
+    prof: Profile,
+    summary: RunSummary,
+    /// Coupled runs: seconds in search + segmentation + integration, and
+    /// in the fluid solve, over the steps.
+    t_coupling: f64,
+    t_fluid: f64,
+}
+
+impl Run {
+    /// Creates the output directory, prints the set-up warnings and opens
+    /// the monitor and the series: new, or resumed at a restart time.
+    fn set_up(scene: &mut Scene, opts: &RunOptions) -> anyhow::Result<Run> {
+        let case = scene.case.clone();
+        let out = case.join("fbi/native");
+        std::fs::create_dir_all(&out)
+            .with_context(|| format!("cannot create {}", out.display()))?;
+        let (dt, n_steps) = time_steps(scene, opts)?;
+        for w in setup_warnings(scene) {
+            eprintln!("fbi: warning: {w}");
+        }
+        let header = columns(scene, &StepRecord::default());
+        let names: Vec<&str> = header.iter().map(|c| c.0.as_str()).collect();
+        let prof = initial_profile(scene);
+        let (first_step, restarted_from, replayed, monitor, pvd) = match opts.restart {
+            Some(at) => {
+                let r = resume(&out, at, scene, dt, n_steps)?;
+                let monitor = Monitor::resume(out.join("monitor.csv"), &names, r.time)?;
+                let pvd = PvdSeries::resume(out.join("run.pvd"), r.time)?;
+                (r.step, Some(r.time), r.replayed, monitor, pvd)
+            }
+            None => (
+                0,
+                None,
+                0,
+                Monitor::create(out.join("monitor.csv"), &names)?,
+                PvdSeries::new(out.join("run.pvd")),
+            ),
+        };
+        let summary = RunSummary {
+            case,
+            kind: scene.kind,
+            steps: first_step,
+            restarted_from,
+            replayed_steps: replayed,
+            end_time: current_time(scene),
+            cells: scene.fluid_mesh().map_or(0, |m| m.n_cells()),
+            points: scene.fluid_mesh().map_or(0, |m| m.n_points()),
+            beam_elements: scene
+                .beams
+                .as_ref()
+                .map_or(0, |b| b.model.system.elements.len()),
+            written: 0,
+            interrupted: None,
+            wall_seconds: 0.0,
+            output: out.clone(),
+            segments_range: None,
+            geometry_rebuilt_steps: 0,
+            geometry_reused_steps: 0,
+            mean_coupling_seconds: 0.0,
+            mean_fluid_seconds: 0.0,
+            profile: Profile::default(),
+        };
+        Ok(Run {
+            out,
+            dt,
+            n_steps,
+            first_step,
+            monitor,
+            pvd,
+            prof,
+            summary,
+            t_coupling: 0.0,
+            t_fluid: 0.0,
+        })
+    }
+
+    /// Writes the start of a fresh run (step 0) and its restart file.
+    fn write_start(&mut self, scene: &Scene) -> anyhow::Result<()> {
+        let t_out = Instant::now();
+        write_step(&self.out, &mut self.pvd, scene, 0, self.summary.end_time)?;
+        restart::write(&self.out, scene, 0, self.summary.end_time, self.dt, true)?;
+        self.prof.output.seconds += t_out.elapsed().as_secs_f64();
+        self.prof.output.writes += 1;
+        self.summary.written += 1;
+        Ok(())
+    }
+
+    /// One time step: advance, tally the coupling, write at write times (and
+    /// when a signal asks to stop), the monitor row, the restart file,
+    /// progress. A stop signal sets [`RunSummary::interrupted`].
+    fn step(
+        &mut self,
+        scene: &mut Scene,
+        step: u64,
+        progress: &mut Progress,
+    ) -> anyhow::Result<()> {
         let t_step = Instant::now();
-        let t_old = current_time(&scene);
-        let mut rec = match advance(&mut scene, dt) {
+        let mut rec = self.advance_step(scene, step, progress)?;
+        self.tally_coupling(scene, &rec, progress.bar_shown);
+        let t_out = Instant::now();
+        let stop = stop_signal();
+        let scheduled = is_write_step(scene, step, rec.time);
+        let write = stop.is_some() || scheduled || step == self.n_steps;
+        if write {
+            write_step(&self.out, &mut self.pvd, scene, step, rec.time)?;
+            self.summary.written += 1;
+            self.prof.output.writes += 1;
+        } else {
+            self.prof.output.steps_without_output += 1;
+        }
+        rec.t_output = t_out.elapsed().as_secs_f64();
+        rec.t_step = t_step.elapsed().as_secs_f64();
+        let t_mon = Instant::now();
+        let values: Vec<f64> = columns(scene, &rec).into_iter().map(|c| c.1).collect();
+        self.monitor.row(&values)?;
+        rec.t_monitor += t_mon.elapsed().as_secs_f64();
+        if write {
+            // After the monitor row: a restart file promises a complete step.
+            self.write_restart(scene, step, rec.time, scheduled)?;
+        }
+        accumulate(&mut self.prof, &rec);
+        progress.step(step, self.n_steps, &rec);
+        self.summary.steps = step;
+        self.summary.end_time = rec.time;
+        if stop.is_some() {
+            self.summary.interrupted = stop;
+        }
+        Ok(())
+    }
+
+    /// Advances the scene by one step; a failed step writes the last good
+    /// state and becomes [`RunError::StepFailed`].
+    fn advance_step(
+        &self,
+        scene: &mut Scene,
+        step: u64,
+        progress: &Progress,
+    ) -> anyhow::Result<StepRecord> {
+        let t_old = current_time(scene);
+        let mut rec = match advance(scene, self.dt) {
             Ok(r) => r,
             Err(e) => {
-                bar.finish_and_clear();
-                let last_good = match write_last_good(&out, &scene) {
+                progress.bar.finish_and_clear();
+                let last_good = match write_last_good(&self.out, scene) {
                     Ok(files) => LastGood::Written { files },
                     Err(w) => LastGood::NotWritten(w),
                 };
                 return Err(RunError::StepFailed {
-                    case: case.clone(),
+                    case: scene.case.clone(),
                     step,
-                    time: t_old + dt,
+                    time: t_old + self.dt,
                     failure: e,
                     last_good_time: t_old,
                     last_good,
@@ -199,91 +301,119 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
             }
         };
         rec.step = step;
-        rec.time = current_time(&scene);
-        if let Some(c) = &rec.coupling {
-            let g = &c.geometry;
-            let r = summary
-                .segments_range
-                .get_or_insert((g.segments, g.segments));
-            *r = (r.0.min(g.segments), r.1.max(g.segments));
-            if g.searched > 0 {
-                summary.geometry_rebuilt_steps += 1;
-            } else {
-                summary.geometry_reused_steps += 1;
-            }
-            t_coupling += g.t_search + g.t_segment + g.t_integrate;
-            t_fluid += c.t_fluid;
-            if !opts.progress
-                && scene.coupling.as_ref().is_some_and(|s| {
-                    s.algorithm.config().algorithm
-                        != crate::coupling::config::Algorithm::BeamToFluid
-                })
-            {
-                eprintln!(
-                    "step {step} t = {:.6e}: {} fixed-point iterations{}, last residual {:.3e}",
-                    rec.time,
-                    c.iterations,
-                    if c.converged { "" } else { " (NOT converged)" },
-                    c.residuals.last().copied().unwrap_or(0.0)
-                );
-            }
-        }
-        let t_out = Instant::now();
-        let stop = stop_signal();
-        let scheduled = is_write_step(&scene, step, rec.time);
-        let write = stop.is_some() || scheduled || step == n_steps;
-        if write {
-            write_step(&out, &mut pvd, &scene, step, rec.time)?;
-            summary.written += 1;
-            prof.output.writes += 1;
+        rec.time = current_time(scene);
+        Ok(rec)
+    }
+
+    /// Adds a coupled step to the summary's segment range, geometry
+    /// counts and timings; without the progress bar, prints the fixed-point
+    /// iterations of an iterating algorithm.
+    fn tally_coupling(&mut self, scene: &Scene, rec: &StepRecord, bar_shown: bool) {
+        let Some(c) = &rec.coupling else {
+            return;
+        };
+        let g = &c.geometry;
+        let r = self
+            .summary
+            .segments_range
+            .get_or_insert((g.segments, g.segments));
+        *r = (r.0.min(g.segments), r.1.max(g.segments));
+        if g.searched > 0 {
+            self.summary.geometry_rebuilt_steps += 1;
         } else {
-            prof.output.steps_without_output += 1;
+            self.summary.geometry_reused_steps += 1;
         }
-        rec.t_output = t_out.elapsed().as_secs_f64();
-        rec.t_step = t_step.elapsed().as_secs_f64();
-        let t_mon = Instant::now();
-        let values: Vec<f64> = columns(&scene, &rec).into_iter().map(|c| c.1).collect();
-        monitor.row(&values)?;
-        rec.t_monitor += t_mon.elapsed().as_secs_f64();
-        if write {
-            // After the monitor row: a restart file promises a complete step.
-            let t = Instant::now();
-            restart::write(&out, &scene, step, rec.time, dt, scheduled)?;
-            if let (true, Some(f)) = (scheduled, scene.fluid.as_mut()) {
-                // Both the uninterrupted and a restarted run continue from a
-                // scheduled write time without reused Jacobians or
-                // preconditioners.
-                f.solver.forget_reuse();
-            }
-            prof.output.seconds += t.elapsed().as_secs_f64();
-        }
-        accumulate(&mut prof, &rec);
-        bar.set_message(progress_message(&rec));
-        bar.inc(1);
-        if let Some(l) = &mut log {
-            l.step(step, n_steps, &rec);
-        }
-        summary.steps = step;
-        summary.end_time = rec.time;
-        if stop.is_some() {
-            summary.interrupted = stop;
-            break;
+        self.t_coupling += g.t_search + g.t_segment + g.t_integrate;
+        self.t_fluid += c.t_fluid;
+        if !bar_shown
+            && scene.coupling.as_ref().is_some_and(|s| {
+                s.algorithm.config().algorithm != crate::coupling::config::Algorithm::BeamToFluid
+            })
+        {
+            eprintln!(
+                "step {} t = {:.6e}: {} fixed-point iterations{}, last residual {:.3e}",
+                rec.step,
+                rec.time,
+                c.iterations,
+                if c.converged { "" } else { " (NOT converged)" },
+                c.residuals.last().copied().unwrap_or(0.0)
+            );
         }
     }
-    bar.finish_and_clear();
-    let run_steps = summary.steps - first_step;
-    if run_steps > 0 && scene.coupling.is_some() {
-        summary.mean_coupling_seconds = t_coupling / run_steps as f64;
-        summary.mean_fluid_seconds = t_fluid / run_steps as f64;
+
+    /// The restart file of a written step; from a scheduled write time
+    /// the fluid solver continues without reused Jacobians or
+    /// preconditioners, in the uninterrupted run as in a restarted one.
+    fn write_restart(
+        &mut self,
+        scene: &mut Scene,
+        step: u64,
+        time: f64,
+        scheduled: bool,
+    ) -> anyhow::Result<()> {
+        let t = Instant::now();
+        restart::write(&self.out, scene, step, time, self.dt, scheduled)?;
+        if let (true, Some(f)) = (scheduled, scene.fluid.as_mut()) {
+            f.solver.forget_reuse();
+        }
+        self.prof.output.seconds += t.elapsed().as_secs_f64();
+        Ok(())
     }
-    summary.wall_seconds = wall.elapsed().as_secs_f64();
-    prof.steps = run_steps;
-    prof.wall_seconds = summary.wall_seconds;
-    prof.peak_memory_bytes = peak_memory_bytes();
-    let json = serde_json::to_string_pretty(&prof)?;
-    crate::output::write_atomic(&out.join("profile.json"), json.as_bytes())?;
-    summary.profile = prof;
-    Ok(summary)
+
+    /// The summary's means and wall time, and the profile (also written as
+    /// `profile.json`).
+    fn finish(self, scene: &Scene, wall: Instant) -> anyhow::Result<RunSummary> {
+        let Run {
+            out,
+            first_step,
+            mut prof,
+            mut summary,
+            t_coupling,
+            t_fluid,
+            ..
+        } = self;
+        let run_steps = summary.steps - first_step;
+        if run_steps > 0 && scene.coupling.is_some() {
+            summary.mean_coupling_seconds = t_coupling / run_steps as f64;
+            summary.mean_fluid_seconds = t_fluid / run_steps as f64;
+        }
+        summary.wall_seconds = wall.elapsed().as_secs_f64();
+        prof.steps = run_steps;
+        prof.wall_seconds = summary.wall_seconds;
+        prof.peak_memory_bytes = peak_memory_bytes();
+        let json = serde_json::to_string_pretty(&prof)?;
+        crate::output::write_atomic(&out.join("profile.json"), json.as_bytes())?;
+        summary.profile = prof;
+        Ok(summary)
+    }
+}
+
+/// Progress on stderr: the bar (`--progress`), else a line every
+/// [`LOG_INTERVAL`] (logs, CI).
+struct Progress {
+    bar: ProgressBar,
+    bar_shown: bool,
+    log: Option<LogProgress>,
+}
+
+impl Progress {
+    fn new(bar_shown: bool, first_step: u64, n_steps: u64) -> Self {
+        let bar = progress_bar(bar_shown, n_steps);
+        bar.set_position(first_step);
+        Progress {
+            bar,
+            bar_shown,
+            log: (!bar_shown).then(|| LogProgress::new(first_step)),
+        }
+    }
+
+    fn step(&mut self, step: u64, n_steps: u64, rec: &StepRecord) {
+        self.bar.set_message(progress_message(rec));
+        self.bar.inc(1);
+        if let Some(l) = &mut self.log {
+            l.step(step, n_steps, rec);
+        }
+    }
 }
 
 /// Where a restarted run continues.
