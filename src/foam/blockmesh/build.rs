@@ -51,10 +51,37 @@ impl BlockMeshSpec {
     /// Generates the mesh. Points, cells and boundary faces come in
     /// blockMesh's order; patches in dictionary order, then the default
     /// patch when some block faces are in no patch.
+    ///
+    /// Stages: checks of the spec, curved edges, the points of every block,
+    /// the block faces, point merging across shared faces, cells, patches,
+    /// checks of the cells.
     pub fn build(&self) -> Result<HexMesh> {
         self.check_indices()?;
-        let curves: Vec<CurvedEdge> = self
-            .edges
+        let curves = self.curved_edges();
+        self.check_edges_on_blocks()?;
+        let raw = self.raw_points(&curves);
+        let faces = self.block_faces()?;
+        let labels = self.merge_points(&faces, &raw)?;
+        let points = self.merged_points(&raw, &labels);
+        let cells = self.cells(&raw, &labels);
+        let patches = self.patches(&faces, &cells)?;
+        let BlockCells {
+            cells,
+            offsets: cell_offsets,
+        } = cells;
+        let mesh = HexMesh {
+            points,
+            cells,
+            patches,
+        };
+        self.check_collapsed_cells(&mesh, &cell_offsets)?;
+        self.check_cell_volumes(&mesh, &cell_offsets)?;
+        Ok(mesh)
+    }
+
+    /// The curve of every `edges` entry, from its end vertices and points.
+    fn curved_edges(&self) -> Vec<CurvedEdge> {
+        self.edges
             .iter()
             .map(|e| {
                 let (p0, p1) = (self.vertices[e.start], self.vertices[e.end]);
@@ -79,44 +106,51 @@ impl BlockMeshSpec {
                     curve,
                 }
             })
-            .collect();
-        self.check_edges_on_blocks()?;
+            .collect()
+    }
 
-        let block_points: Vec<Vec<V3>> = self
+    /// The point lattice of every block (unscaled, before merging).
+    fn raw_points(&self, curves: &[CurvedEdge]) -> RawPoints {
+        let blocks: Vec<Vec<V3>> = self
             .blocks
             .iter()
-            .map(|b| block_points(b, &self.vertices, &curves))
+            .map(|b| block_points(b, &self.vertices, curves))
             .collect();
         let mut offsets = Vec::with_capacity(self.blocks.len());
-        let mut n_raw = 0;
-        for pts in &block_points {
-            offsets.push(n_raw);
-            n_raw += pts.len();
+        let mut len = 0;
+        for pts in &blocks {
+            offsets.push(len);
+            len += pts.len();
         }
+        RawPoints {
+            blocks,
+            offsets,
+            len,
+        }
+    }
 
-        let faces = self.block_faces()?;
-        let mut merge = UnionFind::new(n_raw);
+    /// Merges coincident points within block faces and the points of
+    /// shared block faces; new labels in order of first occurrence.
+    fn merge_points(&self, faces: &BlockFaces, raw: &RawPoints) -> Result<PointLabels> {
+        let mut merge = UnionFind::new(raw.len);
         for (key, owners) in &faces.map {
             let (bp, fp) = owners[0];
-            self.merge_collated(bp, fp, &block_points[bp], offsets[bp], &mut merge);
+            self.merge_collated(bp, fp, &raw.blocks[bp], raw.offsets[bp], &mut merge);
             if owners.len() == 2 {
                 let (bn, fn_) = owners[1];
                 self.merge_face(
                     key,
                     (bp, fp),
                     (bn, fn_),
-                    &block_points,
-                    &offsets,
+                    &raw.blocks,
+                    &raw.offsets,
                     &mut merge,
                 )?;
             }
         }
-
-        // New labels in order of first occurrence; the last block to write
-        // a merged point sets its position, as in blockMesh.
-        let mut label = vec![usize::MAX; n_raw];
+        let mut label = vec![usize::MAX; raw.len];
         let mut n_points = 0;
-        for p in 0..n_raw {
+        for p in 0..raw.len {
             let r = merge.find(p);
             if r == p {
                 label[p] = n_points;
@@ -125,20 +159,30 @@ impl BlockMeshSpec {
                 label[p] = label[r];
             }
         }
-        let mut points = vec![Point3::origin(); n_points];
-        for (b, pts) in block_points.iter().enumerate() {
+        Ok(PointLabels { label, n_points })
+    }
+
+    /// The scaled merged points; the last block to write a merged point
+    /// sets its position, as in blockMesh.
+    fn merged_points(&self, raw: &RawPoints, labels: &PointLabels) -> Vec<Point3<f64>> {
+        let mut points = vec![Point3::origin(); labels.n_points];
+        for (b, pts) in raw.blocks.iter().enumerate() {
             for (i, p) in pts.iter().enumerate() {
                 let q = scale(self.scale, *p);
-                points[label[offsets[b] + i]] = Point3::new(q[0], q[1], q[2]);
+                points[labels.label[raw.offsets[b] + i]] = Point3::new(q[0], q[1], q[2]);
             }
         }
+        points
+    }
 
+    /// The hexes of every block, i fastest, in merged point labels.
+    fn cells(&self, raw: &RawPoints, labels: &PointLabels) -> BlockCells {
         let mut cells = Vec::new();
-        let mut cell_offsets = Vec::with_capacity(self.blocks.len());
+        let mut offsets = Vec::with_capacity(self.blocks.len());
         for (b, blk) in self.blocks.iter().enumerate() {
-            cell_offsets.push(cells.len());
+            offsets.push(cells.len());
             let n = blk.cells;
-            let l = |i, j, k| label[offsets[b] + point_label(n, i, j, k)];
+            let l = |i, j, k| labels.label[raw.offsets[b] + point_label(n, i, j, k)];
             for k in 0..n[2] {
                 for j in 0..n[1] {
                     for i in 0..n[0] {
@@ -156,49 +200,35 @@ impl BlockMeshSpec {
                 }
             }
         }
+        BlockCells { cells, offsets }
+    }
 
-        let block_face_faces = |b: usize, f: usize| -> Vec<BoundaryFace> {
-            let n = self.blocks[b].cells;
-            let cell = |i: usize, j: usize, k: usize| cell_offsets[b] + i + n[0] * (j + n[1] * k);
-            let mut out = Vec::new();
-            let mut push = |c: usize| {
-                out.push(BoundaryFace {
-                    cell: c,
-                    local_face: f as u8,
-                    nodes: HEX_FACES[f].map(|l| cells[c][l]),
-                })
-            };
-            match f {
-                0 | 1 => {
-                    let i = if f == 0 { 0 } else { n[0] - 1 };
-                    for k in 0..n[2] {
-                        for j in 0..n[1] {
-                            push(cell(i, j, k));
-                        }
-                    }
-                }
-                2 | 3 => {
-                    let j = if f == 2 { 0 } else { n[1] - 1 };
-                    for i in 0..n[0] {
-                        for k in 0..n[2] {
-                            push(cell(i, j, k));
-                        }
-                    }
-                }
-                _ => {
-                    let k = if f == 4 { 0 } else { n[2] - 1 };
-                    for i in 0..n[0] {
-                        for j in 0..n[1] {
-                            push(cell(i, j, k));
-                        }
-                    }
+    /// The named patches, then the default patch for block faces in none.
+    fn patches(&self, faces: &BlockFaces, cells: &BlockCells) -> Result<Vec<Patch>> {
+        let (mut patches, assigned) = self.named_patches(faces, cells)?;
+        let mut default_faces = Vec::new();
+        for b in 0..self.blocks.len() {
+            for (f, lf) in HEX_FACES.iter().enumerate() {
+                let key = sorted(lf.map(|l| self.blocks[b].vertices[l]));
+                if faces.map[&key].len() == 1 && !assigned.contains_key(&key) {
+                    default_faces.extend(cells.boundary_faces(&self.blocks[b], b, f));
                 }
             }
-            out
-        };
+        }
+        if !default_faces.is_empty() {
+            self.add_default_patch(&mut patches, default_faces)?;
+        }
+        Ok(patches)
+    }
 
-        // Patches: each named block face once, never an internal one.
-        let mut assigned: HashMap<[usize; 4], (usize, usize)> = HashMap::new();
+    /// The `boundary` patches: each named block face once, never an
+    /// internal one. Also returns which patch and face took each block face.
+    fn named_patches(
+        &self,
+        faces: &BlockFaces,
+        cells: &BlockCells,
+    ) -> Result<(Vec<Patch>, Assigned)> {
+        let mut assigned = Assigned::new();
         let mut patches = Vec::with_capacity(self.patches.len() + 1);
         for (pi, ps) in self.patches.iter().enumerate() {
             let mut bfaces = Vec::new();
@@ -238,7 +268,7 @@ impl BlockMeshSpec {
                 }
                 assigned.insert(key, (pi, fi));
                 let (b, bf) = owners[0];
-                bfaces.extend(block_face_faces(b, bf));
+                bfaces.extend(cells.boundary_faces(&self.blocks[b], b, bf));
             }
             patches.push(Patch {
                 name: ps.name.clone(),
@@ -246,48 +276,44 @@ impl BlockMeshSpec {
                 faces: bfaces,
             });
         }
-        let mut default_faces = Vec::new();
-        for b in 0..self.blocks.len() {
-            for (f, lf) in HEX_FACES.iter().enumerate() {
-                let key = sorted(lf.map(|l| self.blocks[b].vertices[l]));
-                if faces.map[&key].len() == 1 && !assigned.contains_key(&key) {
-                    default_faces.extend(block_face_faces(b, f));
-                }
-            }
-        }
-        if !default_faces.is_empty() {
-            let (name, kind) = &self.default_patch;
-            // As OpenFOAM's polyMesh: an empty last patch of that name takes
-            // the faces (and keeps its type); elsewhere the name clashes.
-            match self.patches.iter().position(|p| &p.name == name) {
-                Some(i) if i + 1 == patches.len() && patches[i].faces.is_empty() => {
-                    patches[i].faces = default_faces;
-                }
-                Some(i) => {
-                    return Err(BlockMeshError::Topology {
-                        at: self.loc(self.patches[i].span),
-                        entry: format!("boundary/{name}"),
-                        message: format!(
-                            "some block faces are in no patch, and the default patch '{name}' already has faces or is not the last patch"
-                        ),
-                    });
-                }
-                None => patches.push(Patch {
-                    name: name.clone(),
-                    kind: kind.clone(),
-                    faces: default_faces,
-                }),
-            }
-        }
+        Ok((patches, assigned))
+    }
 
-        let mesh = HexMesh {
-            points,
-            cells,
-            patches,
-        };
-        // Points merged within a block face (coincident vertices, an axis)
-        // collapse cells: blockMesh then writes prisms, which a hex mesh
-        // cannot hold.
+    /// Gives the block faces in no patch to the default patch. As OpenFOAM's
+    /// polyMesh: an empty last patch of that name takes the faces (and
+    /// keeps its type); elsewhere the name clashes.
+    fn add_default_patch(
+        &self,
+        patches: &mut Vec<Patch>,
+        default_faces: Vec<BoundaryFace>,
+    ) -> Result<()> {
+        let (name, kind) = &self.default_patch;
+        match self.patches.iter().position(|p| &p.name == name) {
+            Some(i) if i + 1 == patches.len() && patches[i].faces.is_empty() => {
+                patches[i].faces = default_faces;
+            }
+            Some(i) => {
+                return Err(BlockMeshError::Topology {
+                    at: self.loc(self.patches[i].span),
+                    entry: format!("boundary/{name}"),
+                    message: format!(
+                        "some block faces are in no patch, and the default patch '{name}' already has faces or is not the last patch"
+                    ),
+                });
+            }
+            None => patches.push(Patch {
+                name: name.clone(),
+                kind: kind.clone(),
+                faces: default_faces,
+            }),
+        }
+        Ok(())
+    }
+
+    /// Points merged within a block face (coincident vertices, an axis)
+    /// collapse cells: blockMesh then writes prisms, which a hex mesh
+    /// cannot hold.
+    fn check_collapsed_cells(&self, mesh: &HexMesh, cell_offsets: &[usize]) -> Result<()> {
         for (b, blk) in self.blocks.iter().enumerate() {
             let end = cell_offsets.get(b + 1).copied().unwrap_or(mesh.cells.len());
             let collapsed = (cell_offsets[b]..end).find(|&c| {
@@ -306,6 +332,12 @@ impl BlockMeshSpec {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// Every cell of positive volume (a twisted block or a bad curved edge
+    /// inverts some).
+    fn check_cell_volumes(&self, mesh: &HexMesh, cell_offsets: &[usize]) -> Result<()> {
         for (b, blk) in self.blocks.iter().enumerate() {
             let end = cell_offsets.get(b + 1).copied().unwrap_or(mesh.cells.len());
             if let Some(c) = (cell_offsets[b]..end).find(|&c| mesh.signed_cell_volume(c) <= 0.0) {
@@ -322,7 +354,7 @@ impl BlockMeshSpec {
                 });
             }
         }
-        Ok(mesh)
+        Ok(())
     }
 
     /// What the dictionary reader guarantees, checked again for specs built
@@ -618,6 +650,73 @@ impl BlockMeshSpec {
             }
         }
         Ok(())
+    }
+}
+
+/// The (patch, face entry) that took a block face, keyed as in [`BlockFaces`].
+type Assigned = HashMap<[usize; 4], (usize, usize)>;
+
+/// The points of every block before merging, block after block.
+struct RawPoints {
+    blocks: Vec<Vec<V3>>,
+    /// Label of each block's first point in the concatenation.
+    offsets: Vec<usize>,
+    len: usize,
+}
+
+/// Merged label of every raw point.
+struct PointLabels {
+    label: Vec<usize>,
+    n_points: usize,
+}
+
+/// The cells of all blocks, block after block.
+struct BlockCells {
+    cells: Vec<[usize; 8]>,
+    /// Index of each block's first cell.
+    offsets: Vec<usize>,
+}
+
+impl BlockCells {
+    /// The boundary faces on face `f` of block `b`, in blockMesh's order.
+    fn boundary_faces(&self, blk: &BlockSpec, b: usize, f: usize) -> Vec<BoundaryFace> {
+        let n = blk.cells;
+        let cell = |i: usize, j: usize, k: usize| self.offsets[b] + i + n[0] * (j + n[1] * k);
+        let mut out = Vec::new();
+        let mut push = |c: usize| {
+            out.push(BoundaryFace {
+                cell: c,
+                local_face: f as u8,
+                nodes: HEX_FACES[f].map(|l| self.cells[c][l]),
+            })
+        };
+        match f {
+            0 | 1 => {
+                let i = if f == 0 { 0 } else { n[0] - 1 };
+                for k in 0..n[2] {
+                    for j in 0..n[1] {
+                        push(cell(i, j, k));
+                    }
+                }
+            }
+            2 | 3 => {
+                let j = if f == 2 { 0 } else { n[1] - 1 };
+                for i in 0..n[0] {
+                    for k in 0..n[2] {
+                        push(cell(i, j, k));
+                    }
+                }
+            }
+            _ => {
+                let k = if f == 4 { 0 } else { n[2] - 1 };
+                for i in 0..n[0] {
+                    for j in 0..n[1] {
+                        push(cell(i, j, k));
+                    }
+                }
+            }
+        }
+        out
     }
 }
 
