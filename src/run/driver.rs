@@ -14,8 +14,8 @@
 //! the named beam monitors, and the time of search, segmentation,
 //! integration, fluid solve, beam solve and output). A failed step (a solver
 //! that does not converge, a non-finite value) stops the run: the last good
-//! state is written as `*_last_good.vtu` and the error names step, time and
-//! residual history.
+//! state is written as `*_last_good.vtu` and the error
+//! ([`RunError::StepFailed`]) names step, time and residual history.
 //!
 //! Written times (write steps, the last step, the step a signal stopped
 //! at, and the start) also write a restart file after their monitor row
@@ -29,14 +29,14 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::output::{write_beams_vtu, write_fluid_vtu};
+use super::error::{LastGood, RunError, StepFailure};
 use super::profile::{peak_memory_bytes, Profile};
 use super::restart::{self, RestartAt};
 use super::scene::{Scene, SceneKind};
 use crate::beam::config::{Analysis, MonitorSample};
-use crate::beam::BeamError;
-use crate::coupling::{CouplingStepReport, StepError};
+use crate::coupling::CouplingStepReport;
 use crate::fluid::StepStats;
+use crate::output::{write_beams_vtu, write_fluid_vtu};
 use crate::output::{Monitor, PvdSeries};
 
 /// Options of `fbi run`.
@@ -111,177 +111,309 @@ struct StepRecord {
     t_step: f64,
 }
 
-/// Runs a built scene to its end.
+/// Runs a built scene to its end: set-up (output directory, monitor and
+/// series, fresh or continued from a restart file), the start written, one
+/// `Run::step` per time step until the end or a stop signal, and the
+/// summary.
 pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let wall = Instant::now();
-    let case = scene.case.clone();
-    let out = case.join("fbi/native");
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let (dt, n_steps) = time_steps(&scene, opts)?;
-    for w in setup_warnings(&scene) {
-        eprintln!("fbi: warning: {w}");
+    let mut run = Run::set_up(&mut scene, opts)?;
+    if run.summary.restarted_from.is_none() {
+        run.write_start(&scene)?;
     }
-    let header = columns(&scene, &StepRecord::default());
-    let names: Vec<&str> = header.iter().map(|c| c.0.as_str()).collect();
-    let mut prof = initial_profile(&scene);
-    let (first_step, restarted_from, replayed, mut monitor, mut pvd) = match opts.restart {
-        Some(at) => {
-            let r = resume(&out, at, &mut scene, dt, n_steps)?;
-            let monitor = Monitor::resume(out.join("monitor.csv"), &names, r.time)?;
-            let pvd = PvdSeries::resume(out.join("run.pvd"), r.time)?;
-            (r.step, Some(r.time), r.replayed, monitor, pvd)
+    let mut progress = Progress::new(opts.progress, run.first_step, run.n_steps);
+    for step in run.first_step + 1..=run.n_steps {
+        run.step(&mut scene, step, &mut progress)?;
+        if run.summary.interrupted.is_some() {
+            break;
         }
-        None => (
-            0,
-            None,
-            0,
-            Monitor::create(out.join("monitor.csv"), &names)?,
-            PvdSeries::new(out.join("run.pvd")),
-        ),
-    };
-    let mut summary = RunSummary {
-        case: case.clone(),
-        kind: scene.kind,
-        steps: first_step,
-        restarted_from,
-        replayed_steps: replayed,
-        end_time: current_time(&scene),
-        cells: scene_mesh(&scene).map_or(0, |m| m.n_cells()),
-        points: scene_mesh(&scene).map_or(0, |m| m.n_points()),
-        beam_elements: scene
-            .beams
-            .as_ref()
-            .map_or(0, |b| b.model.system.elements.len()),
-        written: 0,
-        interrupted: None,
-        wall_seconds: 0.0,
-        output: out.clone(),
-        segments_range: None,
-        geometry_rebuilt_steps: 0,
-        geometry_reused_steps: 0,
-        mean_coupling_seconds: 0.0,
-        mean_fluid_seconds: 0.0,
-        profile: Profile::default(),
-    };
-    if restarted_from.is_none() {
-        let t_out = Instant::now();
-        write_step(&out, &mut pvd, &scene, 0, summary.end_time)?;
-        restart::write(&out, &scene, 0, summary.end_time, dt, true)?;
-        prof.output.seconds += t_out.elapsed().as_secs_f64();
-        prof.output.writes += 1;
-        summary.written += 1;
     }
-    let bar = progress_bar(opts.progress, n_steps);
-    bar.set_position(first_step);
-    // Without a terminal (logs, CI) a line every LOG_INTERVAL instead of the bar.
-    let mut log = (!opts.progress).then(|| LogProgress::new(first_step));
-    let (mut t_coupling, mut t_fluid) = (0.0, 0.0);
-    for step in first_step + 1..=n_steps {
-        let t_step = Instant::now();
-        let t_old = current_time(&scene);
-        let mut rec = match advance(&mut scene, dt) {
-            Ok(r) => r,
-            Err(e) => {
-                bar.finish_and_clear();
-                let written = write_last_good(&out, &scene);
-                return Err(anyhow::anyhow!(
-                    "{}: step {step} (t = {:e}) failed: {}; last good state (t = {t_old:e}) {}",
-                    case.display(),
-                    t_old + dt,
-                    describe(&e),
-                    match written {
-                        Ok(files) => format!("written to {}", files.join(", ")),
-                        Err(w) => format!("could not be written: {w:#}"),
-                    }
-                ));
+    progress.bar.finish_and_clear();
+    run.finish(&scene, wall)
+}
+
+/// A run in progress: where it writes, the monitor and the series it
+/// appends to, its tallies. The scene it advances stays with the caller.
+struct Run {
+    out: PathBuf,
+    dt: f64,
+    n_steps: u64,
+    /// The step the loop starts after (0, or the restart file's).
+    first_step: u64,
+    monitor: Monitor,
+    pvd: PvdSeries,
+    prof: Profile,
+    summary: RunSummary,
+    /// Coupled runs: seconds in search + segmentation + integration, and
+    /// in the fluid solve, over the steps.
+    t_coupling: f64,
+    t_fluid: f64,
+}
+
+impl Run {
+    /// Creates the output directory, prints the set-up warnings and opens
+    /// the monitor and the series: new, or resumed at a restart time.
+    fn set_up(scene: &mut Scene, opts: &RunOptions) -> anyhow::Result<Run> {
+        let case = scene.case.clone();
+        let out = case.join("fbi/native");
+        std::fs::create_dir_all(&out)
+            .with_context(|| format!("cannot create {}", out.display()))?;
+        let (dt, n_steps) = time_steps(scene, opts)?;
+        for w in setup_warnings(scene) {
+            eprintln!("fbi: warning: {w}");
+        }
+        let header = columns(scene, &StepRecord::default());
+        let names: Vec<&str> = header.iter().map(|c| c.0.as_str()).collect();
+        let prof = initial_profile(scene);
+        let (first_step, restarted_from, replayed, monitor, pvd) = match opts.restart {
+            Some(at) => {
+                let r = resume(&out, at, scene, dt, n_steps)?;
+                let monitor = Monitor::resume(out.join("monitor.csv"), &names, r.time)?;
+                let pvd = PvdSeries::resume(out.join("run.pvd"), r.time)?;
+                (r.step, Some(r.time), r.replayed, monitor, pvd)
             }
+            None => (
+                0,
+                None,
+                0,
+                Monitor::create(out.join("monitor.csv"), &names)?,
+                PvdSeries::new(out.join("run.pvd")),
+            ),
         };
-        rec.step = step;
-        rec.time = current_time(&scene);
-        if let Some(c) = &rec.coupling {
-            let g = &c.geometry;
-            let r = summary
-                .segments_range
-                .get_or_insert((g.segments, g.segments));
-            *r = (r.0.min(g.segments), r.1.max(g.segments));
-            if g.searched > 0 {
-                summary.geometry_rebuilt_steps += 1;
-            } else {
-                summary.geometry_reused_steps += 1;
-            }
-            t_coupling += g.t_search + g.t_segment + g.t_integrate;
-            t_fluid += c.t_fluid;
-            if !opts.progress
-                && scene.coupling.as_ref().is_some_and(|s| {
-                    s.algorithm.config().algorithm
-                        != crate::coupling::config::Algorithm::BeamToFluid
-                })
-            {
-                eprintln!(
-                    "step {step} t = {:.6e}: {} fixed-point iterations{}, last residual {:.3e}",
-                    rec.time,
-                    c.iterations,
-                    if c.converged { "" } else { " (NOT converged)" },
-                    c.residuals.last().copied().unwrap_or(0.0)
-                );
-            }
-        }
+        let summary = RunSummary {
+            case,
+            kind: scene.kind,
+            steps: first_step,
+            restarted_from,
+            replayed_steps: replayed,
+            end_time: current_time(scene),
+            cells: scene.fluid_mesh().map_or(0, |m| m.n_cells()),
+            points: scene.fluid_mesh().map_or(0, |m| m.n_points()),
+            beam_elements: scene
+                .beams
+                .as_ref()
+                .map_or(0, |b| b.model.system.elements.len()),
+            written: 0,
+            interrupted: None,
+            wall_seconds: 0.0,
+            output: out.clone(),
+            segments_range: None,
+            geometry_rebuilt_steps: 0,
+            geometry_reused_steps: 0,
+            mean_coupling_seconds: 0.0,
+            mean_fluid_seconds: 0.0,
+            profile: Profile::default(),
+        };
+        Ok(Run {
+            out,
+            dt,
+            n_steps,
+            first_step,
+            monitor,
+            pvd,
+            prof,
+            summary,
+            t_coupling: 0.0,
+            t_fluid: 0.0,
+        })
+    }
+
+    /// Writes the start of a fresh run (step 0) and its restart file.
+    fn write_start(&mut self, scene: &Scene) -> anyhow::Result<()> {
+        let t_out = Instant::now();
+        write_step(&self.out, &mut self.pvd, scene, 0, self.summary.end_time)?;
+        restart::write(&self.out, scene, 0, self.summary.end_time, self.dt, true)?;
+        self.prof.output.seconds += t_out.elapsed().as_secs_f64();
+        self.prof.output.writes += 1;
+        self.summary.written += 1;
+        Ok(())
+    }
+
+    /// One time step: advance, tally the coupling, write at write times (and
+    /// when a signal asks to stop), the monitor row, the restart file,
+    /// progress. A stop signal sets [`RunSummary::interrupted`].
+    fn step(
+        &mut self,
+        scene: &mut Scene,
+        step: u64,
+        progress: &mut Progress,
+    ) -> anyhow::Result<()> {
+        let t_step = Instant::now();
+        let mut rec = self.advance_step(scene, step, progress)?;
+        self.tally_coupling(scene, &rec, progress.bar_shown);
         let t_out = Instant::now();
         let stop = stop_signal();
-        let scheduled = is_write_step(&scene, step, rec.time);
-        let write = stop.is_some() || scheduled || step == n_steps;
+        let scheduled = is_write_step(scene, step, rec.time);
+        let write = stop.is_some() || scheduled || step == self.n_steps;
         if write {
-            write_step(&out, &mut pvd, &scene, step, rec.time)?;
-            summary.written += 1;
-            prof.output.writes += 1;
+            write_step(&self.out, &mut self.pvd, scene, step, rec.time)?;
+            self.summary.written += 1;
+            self.prof.output.writes += 1;
         } else {
-            prof.output.steps_without_output += 1;
+            self.prof.output.steps_without_output += 1;
         }
         rec.t_output = t_out.elapsed().as_secs_f64();
         rec.t_step = t_step.elapsed().as_secs_f64();
         let t_mon = Instant::now();
-        let values: Vec<f64> = columns(&scene, &rec).into_iter().map(|c| c.1).collect();
-        monitor.row(&values)?;
+        let values: Vec<f64> = columns(scene, &rec).into_iter().map(|c| c.1).collect();
+        self.monitor.row(&values)?;
         rec.t_monitor += t_mon.elapsed().as_secs_f64();
         if write {
             // After the monitor row: a restart file promises a complete step.
-            let t = Instant::now();
-            restart::write(&out, &scene, step, rec.time, dt, scheduled)?;
-            if let (true, Some(f)) = (scheduled, scene.fluid.as_mut()) {
-                // Both the uninterrupted and a restarted run continue from a
-                // scheduled write time without reused Jacobians or
-                // preconditioners.
-                f.solver.forget_reuse();
-            }
-            prof.output.seconds += t.elapsed().as_secs_f64();
+            self.write_restart(scene, step, rec.time, scheduled)?;
         }
-        accumulate(&mut prof, &rec);
-        bar.set_message(progress_message(&rec));
-        bar.inc(1);
-        if let Some(l) = &mut log {
-            l.step(step, n_steps, &rec);
-        }
-        summary.steps = step;
-        summary.end_time = rec.time;
+        accumulate(&mut self.prof, &rec);
+        progress.step(step, self.n_steps, &rec);
+        self.summary.steps = step;
+        self.summary.end_time = rec.time;
         if stop.is_some() {
-            summary.interrupted = stop;
-            break;
+            self.summary.interrupted = stop;
+        }
+        Ok(())
+    }
+
+    /// Advances the scene by one step; a failed step writes the last good
+    /// state and becomes [`RunError::StepFailed`].
+    fn advance_step(
+        &self,
+        scene: &mut Scene,
+        step: u64,
+        progress: &Progress,
+    ) -> anyhow::Result<StepRecord> {
+        let t_old = current_time(scene);
+        let mut rec = match advance(scene, self.dt) {
+            Ok(r) => r,
+            Err(e) => {
+                progress.bar.finish_and_clear();
+                let last_good = match write_last_good(&self.out, scene) {
+                    Ok(files) => LastGood::Written { files },
+                    Err(w) => LastGood::NotWritten(w),
+                };
+                return Err(RunError::StepFailed {
+                    case: scene.case.clone(),
+                    step,
+                    time: t_old + self.dt,
+                    failure: e,
+                    last_good_time: t_old,
+                    last_good,
+                }
+                .into());
+            }
+        };
+        rec.step = step;
+        rec.time = current_time(scene);
+        Ok(rec)
+    }
+
+    /// Adds a coupled step to the summary's segment range, geometry
+    /// counts and timings; without the progress bar, prints the fixed-point
+    /// iterations of an iterating algorithm.
+    fn tally_coupling(&mut self, scene: &Scene, rec: &StepRecord, bar_shown: bool) {
+        let Some(c) = &rec.coupling else {
+            return;
+        };
+        let g = &c.geometry;
+        let r = self
+            .summary
+            .segments_range
+            .get_or_insert((g.segments, g.segments));
+        *r = (r.0.min(g.segments), r.1.max(g.segments));
+        if g.searched > 0 {
+            self.summary.geometry_rebuilt_steps += 1;
+        } else {
+            self.summary.geometry_reused_steps += 1;
+        }
+        self.t_coupling += g.t_search + g.t_segment + g.t_integrate;
+        self.t_fluid += c.t_fluid;
+        if !bar_shown
+            && scene.coupling.as_ref().is_some_and(|s| {
+                s.algorithm.config().algorithm != crate::coupling::config::Algorithm::BeamToFluid
+            })
+        {
+            eprintln!(
+                "step {} t = {:.6e}: {} fixed-point iterations{}, last residual {:.3e}",
+                rec.step,
+                rec.time,
+                c.iterations,
+                if c.converged { "" } else { " (NOT converged)" },
+                c.residuals.last().copied().unwrap_or(0.0)
+            );
         }
     }
-    bar.finish_and_clear();
-    let run_steps = summary.steps - first_step;
-    if run_steps > 0 && scene.coupling.is_some() {
-        summary.mean_coupling_seconds = t_coupling / run_steps as f64;
-        summary.mean_fluid_seconds = t_fluid / run_steps as f64;
+
+    /// The restart file of a written step; from a scheduled write time
+    /// the fluid solver continues without reused Jacobians or
+    /// preconditioners, in the uninterrupted run as in a restarted one.
+    fn write_restart(
+        &mut self,
+        scene: &mut Scene,
+        step: u64,
+        time: f64,
+        scheduled: bool,
+    ) -> anyhow::Result<()> {
+        let t = Instant::now();
+        restart::write(&self.out, scene, step, time, self.dt, scheduled)?;
+        if let (true, Some(f)) = (scheduled, scene.fluid.as_mut()) {
+            f.solver.forget_reuse();
+        }
+        self.prof.output.seconds += t.elapsed().as_secs_f64();
+        Ok(())
     }
-    summary.wall_seconds = wall.elapsed().as_secs_f64();
-    prof.steps = run_steps;
-    prof.wall_seconds = summary.wall_seconds;
-    prof.peak_memory_bytes = peak_memory_bytes();
-    let json = serde_json::to_string_pretty(&prof)?;
-    crate::output::write_atomic(&out.join("profile.json"), json.as_bytes())?;
-    summary.profile = prof;
-    Ok(summary)
+
+    /// The summary's means and wall time, and the profile (also written as
+    /// `profile.json`).
+    fn finish(self, scene: &Scene, wall: Instant) -> anyhow::Result<RunSummary> {
+        let Run {
+            out,
+            first_step,
+            mut prof,
+            mut summary,
+            t_coupling,
+            t_fluid,
+            ..
+        } = self;
+        let run_steps = summary.steps - first_step;
+        if run_steps > 0 && scene.coupling.is_some() {
+            summary.mean_coupling_seconds = t_coupling / run_steps as f64;
+            summary.mean_fluid_seconds = t_fluid / run_steps as f64;
+        }
+        summary.wall_seconds = wall.elapsed().as_secs_f64();
+        prof.steps = run_steps;
+        prof.wall_seconds = summary.wall_seconds;
+        prof.peak_memory_bytes = peak_memory_bytes();
+        let json = serde_json::to_string_pretty(&prof)?;
+        crate::output::write_atomic(&out.join("profile.json"), json.as_bytes())?;
+        summary.profile = prof;
+        Ok(summary)
+    }
+}
+
+/// Progress on stderr: the bar (`--progress`), else a line every
+/// [`LOG_INTERVAL`] (logs, CI).
+struct Progress {
+    bar: ProgressBar,
+    bar_shown: bool,
+    log: Option<LogProgress>,
+}
+
+impl Progress {
+    fn new(bar_shown: bool, first_step: u64, n_steps: u64) -> Self {
+        let bar = progress_bar(bar_shown, n_steps);
+        bar.set_position(first_step);
+        Progress {
+            bar,
+            bar_shown,
+            log: (!bar_shown).then(|| LogProgress::new(first_step)),
+        }
+    }
+
+    fn step(&mut self, step: u64, n_steps: u64, rec: &StepRecord) {
+        self.bar.set_message(progress_message(rec));
+        self.bar.inc(1);
+        if let Some(l) = &mut self.log {
+            l.step(step, n_steps, rec);
+        }
+    }
 }
 
 /// Where a restarted run continues.
@@ -330,14 +462,12 @@ fn resume(
     };
     let from = restart::load(&base, scene, dt)?;
     for step in from.step + 1..=target.step {
-        advance(scene, dt).map_err(|e| {
-            anyhow::anyhow!(
-                "{}: recomputing step {step} on the way from {} to {}: {}",
-                scene.case.display(),
-                base.display(),
-                path.display(),
-                describe(&e)
-            )
+        advance(scene, dt).map_err(|failure| RunError::ReplayFailed {
+            case: scene.case.clone(),
+            step,
+            from: base.clone(),
+            to: path.clone(),
+            failure,
         })?;
         // As the uninterrupted run did (should a scheduled file be missing).
         if let (true, Some(f)) = (
@@ -460,15 +590,6 @@ fn accumulate(p: &mut Profile, r: &StepRecord) {
     p.output.monitor_seconds += r.t_monitor;
 }
 
-/// The fluid mesh of the scene (solved or prescribed flow).
-pub(super) fn scene_mesh(scene: &Scene) -> Option<&crate::mesh::HexMesh> {
-    match (&scene.fluid, &scene.flow) {
-        (Some(f), _) => Some(f.solver.mesh()),
-        (None, Some(f)) => Some(f.flow.mesh()),
-        (None, None) => None,
-    }
-}
-
 /// Step size and number of steps of the scene.
 fn time_steps(scene: &Scene, opts: &RunOptions) -> anyhow::Result<(f64, u64)> {
     if let Some(f) = &scene.fluid {
@@ -499,36 +620,14 @@ fn current_time(scene: &Scene) -> f64 {
     }
 }
 
-/// Why a step failed, with the residual history of the failing solver.
-enum Failure {
-    Fluid(crate::fluid::FluidError),
-    Beam(BeamError),
-    Coupled(StepError),
-}
-
-fn describe(f: &Failure) -> String {
-    let beam = |e: &BeamError| match e {
-        BeamError::NotConverged { history, .. } => {
-            format!("beams: {e}; residual history {history:?}")
-        }
-        e => format!("beams: {e}"),
-    };
-    match f {
-        Failure::Fluid(e) => format!("fluid: {e}"),
-        Failure::Beam(e) => beam(e),
-        Failure::Coupled(StepError::Beam(e)) => beam(e),
-        Failure::Coupled(e) => e.to_string(),
-    }
-}
-
 /// One step of the scene.
-fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
+fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, StepFailure> {
     let mut rec = StepRecord::default();
     match scene.kind {
         SceneKind::Fluid => {
             let f = scene.fluid.as_mut().expect("fluid scene");
             let t = Instant::now();
-            rec.fluid = Some(f.solver.step(dt).map_err(Failure::Fluid)?);
+            rec.fluid = Some(f.solver.step(dt).map_err(StepFailure::Fluid)?);
             rec.t_fluid = t.elapsed().as_secs_f64();
         }
         SceneKind::Beams => {
@@ -537,7 +636,7 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
             let t = Instant::now();
             let r = b.model.advance().map_err(|e| {
                 b.model.system.set_state(saved);
-                Failure::Beam(e)
+                StepFailure::Beam(e)
             })?;
             rec.t_beam = t.elapsed().as_secs_f64();
             rec.beam_iterations = r.iterations;
@@ -560,7 +659,7 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
                     if f.flow.time() != t0 {
                         let _ = f.flow.advance(t0 - f.flow.time());
                     }
-                    Failure::Coupled(e)
+                    StepFailure::Coupled(e)
                 })?;
             rec.flow_evaluated = true;
             let sys = &b.model.system;
@@ -581,7 +680,7 @@ fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, Failure> {
             let r = c
                 .algorithm
                 .step(&mut f.solver, &mut b.model, &mut c.coupler, &c.bins, dt)
-                .map_err(Failure::Coupled)?;
+                .map_err(StepFailure::Coupled)?;
             let sys = &b.model.system;
             record_coupled(&mut rec, r, || {
                 c.coupler
@@ -794,23 +893,23 @@ fn write_step(
 }
 
 /// Writes the current (last good) states outside the series.
-fn write_last_good(out: &Path, scene: &Scene) -> anyhow::Result<Vec<String>> {
+fn write_last_good(out: &Path, scene: &Scene) -> anyhow::Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     if let Some(f) = &scene.fluid {
         let p = out.join("fluid_last_good.vtu");
         write_fluid_vtu(&p, &f.solver)?;
-        files.push(p.display().to_string());
+        files.push(p);
     }
     if let Some(f) = &scene.flow {
         let p = out.join("fluid_last_good.vtu");
         write_flow_vtu(&p, &f.flow)?;
-        files.push(p.display().to_string());
+        files.push(p);
     }
     if let Some(b) = &scene.beams {
         let p = out.join("beams_last_good.vtu");
         let sys = &b.model.system;
         write_beams_vtu(&p, sys, sys.state(), &b.radii)?;
-        files.push(p.display().to_string());
+        files.push(p);
     }
     Ok(files)
 }
