@@ -242,7 +242,8 @@ fn a_diverging_run_reports_and_writes_its_last_good_state() {
 
 #[test]
 fn lattice_geometry_covers_the_struts_at_every_angle() {
-    use fbi::verify::coupling::{lattice_case, lattice_geometry};
+    use fbi::verify::cases::lattice_case;
+    use fbi::verify::coupling::lattice_geometry;
     let s = lattice_geometry(&lattice_case(), 0.5, 20).unwrap();
     for x in &s {
         assert!(

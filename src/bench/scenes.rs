@@ -59,7 +59,7 @@ use serde::Serialize;
 use crate::run::profile::{cpu_seconds, peak_memory_bytes, reset_peak_memory};
 use crate::run::scene::{build_beams, build_coupling, load_mesh, time_dir};
 use crate::case::{read_beam_case, read_fluid_bcs, Transport};
-use crate::verify::coupling::{edited_copy, lattice_case, paper_size_copy};
+use crate::verify::cases::{edited_copy, lattice_case, paper_size_copy};
 use crate::coupling::{advance_beams, Coupler, CouplerParams};
 use crate::fluid::{CouplingTerms, FluidParams, FluidSolver, HookContext, LinearSolverKind};
 use crate::mesh::locate::CellBins;

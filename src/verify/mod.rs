@@ -6,6 +6,7 @@
 //! `coupling`, `run` freely; none of them imports it (`tests/layering.rs`).
 
 pub mod beam;
+pub mod cases;
 pub mod coupling;
 pub mod fluid;
 

@@ -58,7 +58,7 @@ pub fn copy_case(src: &Path) -> (tempfile::TempDir, PathBuf) {
     let dst = tmp.path().join(src.file_name().unwrap_or_default());
     // Without the case's own `fbi/` output: a run of the repository case
     // (the README's main job) must not leak restart files into a test.
-    fbi::verify::coupling::copy_case(src, &dst).expect("copy case");
+    fbi::verify::cases::copy_case(src, &dst).expect("copy case");
     (tmp, dst)
 }
 

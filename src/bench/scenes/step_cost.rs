@@ -27,7 +27,7 @@ use serde::Serialize;
 use super::openfoam::{block_mesh, openfoam_unavailable, run_openfoam_child, step_walls};
 use super::process::{run_child, tail, ChildRun, ProcessPeak};
 use crate::case::Control;
-use crate::verify::coupling::{edited_copy, paper_size_copy};
+use crate::verify::cases::{edited_copy, paper_size_copy};
 use crate::report::{Cell, Table};
 
 /// What `step-cost` runs.

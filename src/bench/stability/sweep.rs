@@ -15,7 +15,7 @@ use std::time::Instant;
 use anyhow::Context;
 use serde::Serialize;
 
-use crate::verify::coupling::copy_case;
+use crate::verify::cases::copy_case;
 use crate::run::{run_case, RunOptions};
 
 /// The base cases of the suite, shrunk to run in about a second.

@@ -1,0 +1,25 @@
+//! Verifications of the penalty coupling (`fbi verify penalty-*`,
+//! `fbi verify lattice-segments`).
+//!
+//! One worked example per file; the case-copy helpers they share are in
+//! [`crate::verify::cases`]. The coupling-cost benchmark lives in
+//! [`crate::bench::scenes`].
+
+mod lattice_segments;
+mod penalty_fiber;
+mod penalty_obstacle;
+
+pub use lattice_segments::*;
+pub use penalty_fiber::*;
+pub use penalty_obstacle::*;
+
+/// Least-squares slope of log y against log x.
+pub fn log_slope(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = y.iter().map(|v| v.ln()).collect();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let num: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let den: f64 = lx.iter().map(|a| (a - mx) * (a - mx)).sum();
+    num / den
+}
