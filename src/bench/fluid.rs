@@ -33,6 +33,7 @@ use serde::Serialize;
 use crate::fluid::linear::{LinearSolverKind, DEFAULT_GMRES};
 use crate::fluid::solver::{JacobianUpdate, NewtonParams, StepProfile};
 use crate::run::peak_memory_bytes;
+use crate::bench::load_average;
 use crate::report::{Check, Report};
 use crate::run::scene::{build_scene, Scene};
 
@@ -160,15 +161,6 @@ pub struct StepRun {
     /// Nodal velocities at the end (for comparing strategies).
     #[serde(skip)]
     pub velocity: Vec<f64>,
-}
-
-fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
 }
 
 /// Runs `steps` steps of the obstacle at `n` cells per unit with `s`.

@@ -13,6 +13,8 @@ pub mod scenes;
 pub mod segmentation;
 pub mod stability;
 
+use std::path::PathBuf;
+
 use crate::report::Task;
 
 /// Every `fbi bench` task, in the order `fbi bench list` prints them.
@@ -66,4 +68,22 @@ pub fn tasks() -> Vec<Task> {
         Task { name: "step-cost", about: "obstacle 96x32x32: wall time per step (first, median) and peak memory, native vs OpenFOAM side by side (FBI_BENCH_STEP_NATIVE/OPENFOAM steps, FBI_BENCH_STEP_SMALL=1: 24x8x8)", run: scenes::bench_step_cost },
         Task { name: "stability", about: "stress suite: penalty, time step, viscosity, beam stiffness, fibre density sweeps; divergence detected and reported, no silent NaN", run: stability::bench_stability },
     ]
+}
+
+/// Where benchmarks write their files: `$FBI_BENCH_DIR/NAME` or `./fbi-bench/NAME`.
+pub fn bench_dir(name: &str) -> PathBuf {
+    std::env::var_os("FBI_BENCH_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("fbi-bench"))
+        .join(name)
+}
+
+/// The 1-minute load average (how shared the machine was).
+pub fn load_average() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }

@@ -1,7 +1,8 @@
-//! Case directories for the harness: copies of the repository's cases, with
-//! text edits or at the paper's size, in fresh temporary directories that the
-//! caller removes. Used by the verifications, the benchmarks and the cargo
-//! tests.
+//! Case directories for the harness: copies of the repository's cases
+//! (as they are, with text edits, at the paper's size, or the obstacle
+//! resized) in fresh temporary directories that the caller removes, and the
+//! dictionary-entry edit applied to such copies. Used by the verifications,
+//! the benchmarks and the cargo tests.
 
 use std::path::{Path, PathBuf};
 
@@ -76,4 +77,45 @@ pub fn paper_size_copy(src: &Path, tag: &str) -> anyhow::Result<PathBuf> {
         lines[paper].trim_start().trim_start_matches("// "),
     );
     edited_copy(src, tag, &[("system/caseSize", from, to)])
+}
+
+/// A temporary copy of the obstacle `case` at `n` cells across (3n x n x n
+/// cells, the beam's elements unchanged): its `system/caseSize` line
+/// rewritten. The caller removes it. Each call gets its own directory
+/// (studies may run in parallel threads of one process).
+pub fn resized_copy(case: &Path, n: usize, tag: &str) -> anyhow::Result<PathBuf> {
+    static COPIES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = COPIES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tag = format!("{tag}-{k}");
+    let text = std::fs::read_to_string(case.join("system/caseSize"))?;
+    let from = text
+        .lines()
+        .find(|l| l.starts_with("nx "))
+        .context("obstacle caseSize: no active 'nx' line")?
+        .to_string();
+    let elements = from
+        .split("beamElements")
+        .nth(1)
+        .map(|s| s.trim().trim_end_matches(';').to_string())
+        .context("obstacle caseSize: no beamElements")?;
+    let to = format!("nx {};  ny {n};  nz {n};  beamElements {elements};", 3 * n);
+    edited_copy(case, &tag, &[("system/caseSize", &from, &to)])
+}
+
+/// Sets top-level `key value;` entries of a dictionary file: the first line
+/// whose first word is the key is replaced; a missing key is an error.
+pub fn set_entries(file: &Path, entries: &[(&str, String)]) -> anyhow::Result<()> {
+    let text =
+        std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    for (key, value) in entries {
+        let line = lines
+            .iter_mut()
+            .find(|l| l.split_whitespace().next() == Some(key))
+            .with_context(|| format!("{}: no entry '{key}'", file.display()))?;
+        *line = format!("{key} {value};");
+    }
+    std::fs::write(file, lines.join("\n") + "\n")
+        .with_context(|| format!("cannot write {}", file.display()))?;
+    Ok(())
 }

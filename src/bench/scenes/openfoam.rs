@@ -10,10 +10,11 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use super::process::{run_child, tail, ChildRun, ProcessPeak};
-use super::{line_l2, line_x, resized_copy, set_entries, LINE_SAMPLES};
+use super::{line_l2, line_x, LINE_SAMPLES};
 use crate::compare::{openfoam_times, sample_cell_field};
 use crate::sidecar::launch::FoamEnv;
 use crate::sidecar::serve::load_hex;
+use crate::verify::cases::{resized_copy, set_entries};
 
 /// Why the OpenFOAM path cannot run here (None: it can): the adapter
 /// library, pimpleFoam and blockMesh must be there.

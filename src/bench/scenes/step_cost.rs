@@ -22,13 +22,15 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use anyhow::Context;
 use serde::Serialize;
 
 use super::openfoam::{block_mesh, openfoam_unavailable, run_openfoam_child, step_walls};
 use super::process::{run_child, tail, ChildRun, ProcessPeak};
+use crate::bench::{bench_dir, load_average};
 use crate::case::Control;
+use crate::report::{Cell, Check, Report, Table};
 use crate::verify::cases::{edited_copy, paper_size_copy};
-use crate::report::{Cell, Table};
 
 /// What `step-cost` runs.
 #[derive(Clone, Debug, Serialize)]
@@ -276,6 +278,56 @@ pub fn cost_table(c: &StepCost) -> anyhow::Result<Table> {
         t.note(format!("OpenFOAM not run: {why}"));
     }
     Ok(t)
+}
+
+/// `fbi bench step-cost`: [`step_cost`] on `foam-cases/obstacle`, its table
+/// written to the bench directory, and the report.
+pub fn bench_step_cost() -> anyhow::Result<Report> {
+    let params = StepCostParams::from_env()?;
+    let fbi = std::env::current_exe().context("the fbi binary")?;
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
+    let c = step_cost(&fbi, &src, &params)?;
+    let table = cost_table(&c)?;
+    let dir = bench_dir("step-cost");
+    std::fs::create_dir_all(&dir)?;
+    table.write_csv(&dir.join("step-cost.csv"))?;
+    let mut r = Report::new("step-cost");
+    r.check(Check::at_least(
+        "native: time steps run",
+        c.native.steps as f64,
+        params.native_steps as f64,
+    ));
+    if let Some(o) = &c.openfoam {
+        r.check(Check::at_least(
+            "OpenFOAM: time steps run",
+            o.steps as f64,
+            params.openfoam_steps as f64,
+        ));
+    }
+    r.detail("params", &params)
+        .detail("cost", &c)
+        .detail(
+            "openfoam",
+            c.openfoam_missing
+                .as_ref()
+                .map_or("run".to_string(), |w| format!("not run: {w}")),
+        )
+        .detail(
+            "step_time",
+            "monitor.csv wall_seconds per step: native = fluid + coupling + beams + output; \
+             OpenFOAM = time between two velocity frames at the sidecar (pimpleFoam's step + the sidecar's)",
+        )
+        .detail(
+            "memory",
+            "each path a child process; VmHWM of every process of its tree sampled every 20 ms in /proc, \
+             summed (OpenFOAM: sidecar + pimpleFoam; blockMesh ran before, not counted); maxrss_bytes is \
+             wait4's ru_maxrss, not below the largest process (see src/run/bench/process.rs)",
+        )
+        .detail("threads", rayon::current_num_threads())
+        .detail("load_average_1min", load_average())
+        .detail("output", dir.display().to_string());
+    r.table(table);
+    Ok(r)
 }
 
 #[cfg(test)]

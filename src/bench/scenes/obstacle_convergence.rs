@@ -1,296 +1,54 @@
-//! Scene benchmarks: `fbi bench coupling-cost`, `fbi bench
-//! obstacle-convergence` and `fbi bench step-cost` ([`step_cost`]).
+//! `fbi bench obstacle-convergence`: the steady obstacle under mesh refinement.
 //!
-//! - [`coupling_cost`]: the rotating lattice at the paper's size (the one
-//!   documented change of `foam-cases/lattice/system/caseSize`: 114,688
-//!   hexes, 1,200 beam elements) driven through its quarter turn by its own
-//!   prescribed motion at the case's dt = 1e-3 (500 steps). Every step the
-//!   beams move, so every step re-searches, re-segments and re-integrates all
-//!   12 struts ([`Coupler::update`](crate::coupling::Coupler::update):
-//!   candidate pairs, segments, 6 Gauss points per segment, K_FF, K_FB,
-//!   K_BB). Reported: ms per step per stage (mean), median and maximum of
-//!   the total, the segment count range (paper: 1,597 to 1,940 with its
-//!   mesh), the beam kinematic update per step. Target: <= 20 ms per step.
-//!   Next to it, the fluid solve per step of the default-size lattice and
-//!   obstacle cases (10 coupled steps each) for the coupling/fluid ratio.
-//! - [`obstacle_convergence`]: the obstacle case (`foam-cases/obstacle`:
-//!   channel 3 x 1 x 1, inflow 1, slip walls, rho 1, mu 0.004, the rigid
-//!   beam at x = 1.5, z = 0.5, y in [0, 0.5], eps = 1e4) solved for its
-//!   steady state (Newton on the steady equations with the inlet at full
-//!   speed) at h = 1/4, 1/8, 1/16 and 1/32 (`FBI_BENCH_OBSTACLE_32=0`
-//!   stops at 1/16). The u_x profile along the channel line
-//!   y = 0.25, z = 0.5 (it crosses the beam at x = 1.5) is sampled at 385
-//!   points and compared, in the L2 norm over the line, with the finest
-//!   solution of the run: the reference is the finest mesh computed, so its
-//!   own error is not measured and the error of the next-finer mesh is
-//!   relative to it. Wall time and peak memory (VmHWM of this process,
-//!   reset before each mesh) per mesh.
+//! [`obstacle_convergence`]: the obstacle case (`foam-cases/obstacle`:
+//! channel 3 x 1 x 1, inflow 1, slip walls, rho 1, mu 0.004, the rigid
+//! beam at x = 1.5, z = 0.5, y in [0, 0.5], eps = 1e4) solved for its
+//! steady state (Newton on the steady equations with the inlet at full
+//! speed) at h = 1/4, 1/8, 1/16 and 1/32 (`FBI_BENCH_OBSTACLE_32=0`
+//! stops at 1/16). The u_x profile along the channel line
+//! y = 0.25, z = 0.5 (it crosses the beam at x = 1.5) is sampled at 385
+//! points and compared, in the L2 norm over the line, with the finest
+//! solution of the run: the reference is the finest mesh computed, so its
+//! own error is not measured and the error of the next-finer mesh is
+//! relative to it. Wall time and peak memory (VmHWM of this process,
+//! reset before each mesh) per mesh.
 //!
-//!   The OpenFOAM column: the same case on the same meshes by `fbi run
-//!   CASE --fluid openfoam` in a child process ([`openfoam`]): pimpleFoam
-//!   from rest to t = 20 (`FBI_BENCH_OPENFOAM_END`) at deltaT = 0.16 h
-//!   (Courant 0.16), the profile of the last written time (OpenFOAM's cell
-//!   values interpolated to the line as `fbi compare` does), its L2 error
-//!   against the native finest mesh and against the finest OpenFOAM mesh,
-//!   the change over the last time unit (how steady it is), wall time and
-//!   the peaks of pimpleFoam and of the sidecar ([`process`]). The two
-//!   paths regularise the beam differently (see
-//!   [`crate::compare`]), so OpenFOAM's error against the native
-//!   reference has a floor that refinement at fixed eps does not remove.
-//!   Without OpenFOAM or the adapter the report says so (detail
-//!   `openfoam`, a table note) and has the native rows only.
+//! The OpenFOAM column: the same case on the same meshes by `fbi run
+//! CASE --fluid openfoam` in a child process ([`openfoam`](super::openfoam)): pimpleFoam
+//! from rest to t = 20 (`FBI_BENCH_OPENFOAM_END`) at deltaT = 0.16 h
+//! (Courant 0.16), the profile of the last written time (OpenFOAM's cell
+//! values interpolated to the line as `fbi compare` does), its L2 error
+//! against the native finest mesh and against the finest OpenFOAM mesh,
+//! the change over the last time unit (how steady it is), wall time and
+//! the peaks of pimpleFoam and of the sidecar ([`process`](super::process)). The two
+//! paths regularise the beam differently (see
+//! [`crate::compare`]), so OpenFOAM's error against the native
+//! reference has a floor that refinement at fixed eps does not remove.
+//! Without OpenFOAM or the adapter the report says so (detail
+//! `openfoam`, a table note) and has the native rows only.
 //!
-//!   Results also as CSV (`obstacle-convergence.csv`: one row per path and
-//!   mesh; `obstacle-profiles.csv`: the profiles) and SVG in the bench
-//!   output directory (`$FBI_BENCH_DIR` or `./fbi-bench`, sub-directory
-//!   `obstacle-convergence`).
+//! Results also as CSV (`obstacle-convergence.csv`: one row per path and
+//! mesh; `obstacle-profiles.csv`: the profiles) and SVG in the bench
+//! output directory (`$FBI_BENCH_DIR` or `./fbi-bench`, sub-directory
+//! `obstacle-convergence`).
 
-pub mod openfoam;
-pub mod process;
-pub mod step_cost;
-
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 
-use crate::run::profile::{cpu_seconds, peak_memory_bytes, reset_peak_memory};
-use crate::run::scene::{build_beams, build_coupling, load_mesh, time_dir};
+use super::openfoam::{openfoam_convergence, openfoam_unavailable, FoamPoint, FoamSteadyParams};
+use crate::bench::bench_dir;
 use crate::case::{read_beam_case, read_fluid_bcs, Transport};
-use crate::verify::cases::{edited_copy, lattice_case, paper_size_copy};
-use crate::coupling::{advance_beams, Coupler, CouplerParams};
 use crate::fluid::{CouplingTerms, FluidParams, FluidSolver, HookContext, LinearSolverKind};
 use crate::mesh::locate::CellBins;
 use crate::mesh::{hex8_shape, HexMesh};
 use crate::report::{Cell, Check, Report, Table};
-use openfoam::{openfoam_convergence, openfoam_unavailable, FoamPoint, FoamSteadyParams};
-
-/// Where benchmarks write their files: `$FBI_BENCH_DIR/NAME` or `./fbi-bench/NAME`.
-pub fn bench_dir(name: &str) -> PathBuf {
-    std::env::var_os("FBI_BENCH_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("fbi-bench"))
-        .join(name)
-}
-
-/// Coupling geometry of the lattice over its motion, one update per step.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct LatticeCost {
-    pub cells: usize,
-    pub beam_elements: usize,
-    pub steps: usize,
-    pub dt: f64,
-    pub bins_ms: f64,
-    /// Means per step (ms).
-    pub search_ms: f64,
-    pub segmentation_ms: f64,
-    pub integration_ms: f64,
-    pub total_ms_mean: f64,
-    pub total_ms_median: f64,
-    pub total_ms_max: f64,
-    /// CPU time of the process (all threads) per step in search +
-    /// segmentation + integration (ms): on a shared machine a truer figure
-    /// of the work than the wall time.
-    pub total_cpu_ms_mean: f64,
-    /// The beams' kinematic update per step (ms, wall and CPU).
-    pub beam_update_ms: f64,
-    pub beam_update_cpu_ms: f64,
-    pub segments_min: usize,
-    pub segments_max: usize,
-    pub pairs_min: usize,
-    pub pairs_max: usize,
-    /// Largest |coupled length - 20| and uncovered length over the steps.
-    pub worst_length_error: f64,
-    pub worst_uncovered: f64,
-    /// Whether every step re-built every strut's geometry.
-    pub all_rebuilt: bool,
-}
-
-/// Steps the lattice of `case` by its prescribed motion for `steps` steps of
-/// its analysis dt and updates the coupling geometry after each.
-pub fn lattice_cost(case: &Path, steps: usize) -> anyhow::Result<LatticeCost> {
-    let mesh = load_mesh(case)?;
-    let t = Instant::now();
-    let bins = CellBins::new(&mesh)?;
-    let bins_ms = 1e3 * t.elapsed().as_secs_f64();
-    let bc = read_beam_case(case)?.context("lattice: no beamProperties")?;
-    let mut model = bc.model()?;
-    let dt = match model.analysis {
-        crate::beam::config::Analysis::Dynamic { dt, .. } => dt,
-        _ => anyhow::bail!("lattice: expected a dynamic analysis"),
-    };
-    let mut coupler = Coupler::new(&model.system, &[], 100.0, CouplerParams::default())?;
-    coupler.update(&mesh, &bins, &model.system, model.system.state())?;
-    let n_beams = model.system.beams.len();
-    let mut c = LatticeCost {
-        cells: mesh.n_cells(),
-        beam_elements: model.system.elements.len(),
-        steps,
-        dt,
-        bins_ms,
-        segments_min: usize::MAX,
-        pairs_min: usize::MAX,
-        all_rebuilt: true,
-        ..Default::default()
-    };
-    let mut totals = Vec::with_capacity(steps);
-    let (mut t_beam, mut cpu_beam, mut cpu_geo) = (0.0, 0.0, 0.0);
-    for _ in 0..steps {
-        let (t, c0) = (Instant::now(), cpu_seconds());
-        advance_beams(&mut model, dt, &mut |_, _, _| {})?;
-        t_beam += t.elapsed().as_secs_f64();
-        let c1 = cpu_seconds();
-        cpu_beam += c1 - c0;
-        let sys = &model.system;
-        let g = coupler.update(&mesh, &bins, sys, sys.state())?;
-        cpu_geo += cpu_seconds() - c1;
-        c.all_rebuilt &= g.searched == n_beams;
-        c.search_ms += 1e3 * g.t_search;
-        c.segmentation_ms += 1e3 * g.t_segment;
-        c.integration_ms += 1e3 * g.t_integrate;
-        totals.push(1e3 * (g.t_search + g.t_segment + g.t_integrate));
-        c.segments_min = c.segments_min.min(g.segments);
-        c.segments_max = c.segments_max.max(g.segments);
-        c.pairs_min = c.pairs_min.min(g.pairs);
-        c.pairs_max = c.pairs_max.max(g.pairs);
-        let len: f64 = coupler.points().map(|p| p.weight).sum();
-        c.worst_length_error = c.worst_length_error.max((len - 20.0).abs());
-        c.worst_uncovered = c.worst_uncovered.max(g.uncovered_length);
-    }
-    let n = steps.max(1) as f64;
-    c.search_ms /= n;
-    c.segmentation_ms /= n;
-    c.integration_ms /= n;
-    c.total_ms_mean = totals.iter().sum::<f64>() / n;
-    totals.sort_by(f64::total_cmp);
-    c.total_ms_median = totals.get(totals.len() / 2).copied().unwrap_or(f64::NAN);
-    c.total_ms_max = totals.last().copied().unwrap_or(f64::NAN);
-    c.beam_update_ms = 1e3 * t_beam / n;
-    c.beam_update_cpu_ms = 1e3 * cpu_beam / n;
-    c.total_cpu_ms_mean = 1e3 * cpu_geo / n;
-    Ok(c)
-}
-
-/// The 1-minute load average (how shared the machine was).
-pub fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
-}
-
-/// Coupling against fluid time per step of a coupled run.
-#[derive(Clone, Debug, Serialize)]
-pub struct CostRow {
-    pub case: String,
-    pub steps: u64,
-    pub cells: usize,
-    pub beam_elements: usize,
-    pub segments: Option<(usize, usize)>,
-    pub coupling_seconds_per_step: f64,
-    pub fluid_seconds_per_step: f64,
-    pub ratio: f64,
-}
-
-/// `fbi bench coupling-cost`.
-pub fn coupling_cost() -> anyhow::Result<Report> {
-    let case = paper_size_copy(&lattice_case(), "coupling-cost-lattice")?;
-    let lat = lattice_cost(&case, 500);
-    let _ = std::fs::remove_dir_all(&case);
-    let lat = lat?;
-    let mut rows = Vec::new();
-    for name in ["lattice", "obstacle"] {
-        let src = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("foam-cases")
-            .join(name);
-        let tmp = edited_copy(&src, &format!("coupling-cost-{name}"), &[])?;
-        let opts = crate::run::RunOptions {
-            end_time: Some(0.01),
-            progress: false,
-            ..Default::default()
-        };
-        let s = crate::run::run_case(&tmp, &opts);
-        let _ = std::fs::remove_dir_all(&tmp);
-        let s = s?;
-        rows.push(CostRow {
-            case: format!("{name} (default size)"),
-            steps: s.steps,
-            cells: s.cells,
-            beam_elements: s.beam_elements,
-            segments: s.segments_range,
-            coupling_seconds_per_step: s.mean_coupling_seconds,
-            fluid_seconds_per_step: s.mean_fluid_seconds,
-            ratio: s.mean_coupling_seconds / s.mean_fluid_seconds,
-        });
-    }
-    let mut r = Report::new("coupling-cost");
-    // The median is checked: single steps on a shared machine can be slowed
-    // down several times by other processes.
-    r.check(Check::at_most(
-        "paper-size lattice: search + segmentation + integration ms per step (median)",
-        lat.total_ms_median,
-        20.0,
-    ))
-    .check(Check::at_most(
-        "paper-size lattice: |coupled length - 20| (every step)",
-        lat.worst_length_error,
-        1e-9,
-    ))
-    .check(Check::at_most(
-        "paper-size lattice: uncovered length (every step)",
-        lat.worst_uncovered,
-        0.0,
-    ))
-    .check(Check::at_least(
-        "paper-size lattice: every strut re-built every step (1 = yes)",
-        f64::from(u8::from(lat.all_rebuilt)),
-        1.0,
-    ));
-    for row in &rows {
-        r.check(Check::at_most(
-            format!("{}: coupling / fluid time per step", row.case),
-            row.ratio,
-            0.1,
-        ));
-    }
-    r.detail("lattice_paper_size", &lat)
-        .detail(
-            "paper_segments",
-            "1,597 to 1,940 per step (1,200 elements, 114,688 hexes)",
-        )
-        .detail("threads", rayon::current_num_threads())
-        .detail("load_average_1min", load_average())
-        .detail("fluid_rows", &rows);
-    let mut t = Table::new(
-        "coupling-cost: coupling geometry vs fluid solve per step",
-        &[
-            "case",
-            "steps",
-            "cells",
-            "beam_elements",
-            "coupling_seconds_per_step",
-            "fluid_seconds_per_step",
-            "ratio",
-        ],
-    );
-    for row in &rows {
-        t.push(vec![
-            row.case.as_str().into(),
-            row.steps.into(),
-            row.cells.into(),
-            row.beam_elements.into(),
-            row.coupling_seconds_per_step.into(),
-            row.fluid_seconds_per_step.into(),
-            row.ratio.into(),
-        ])?;
-    }
-    r.table(t);
-    Ok(r)
-}
+use crate::run::profile::{peak_memory_bytes, reset_peak_memory};
+use crate::run::scene::{build_beams, build_coupling, load_mesh, time_dir};
+use crate::verify::cases::resized_copy;
 
 /// One mesh of the obstacle convergence study.
 #[derive(Clone, Debug, Serialize)]
@@ -325,47 +83,6 @@ pub fn steady_obstacle(case: &Path, n: usize) -> anyhow::Result<(ConvergencePoin
     let out = solve_steady_case(&tmp, n);
     let _ = std::fs::remove_dir_all(&tmp);
     out
-}
-
-/// A temporary copy of the obstacle `case` at `n` cells across (3n x n x n
-/// cells, the beam's elements unchanged): its `system/caseSize` line
-/// rewritten. The caller removes it. Each call gets its own directory
-/// (studies may run in parallel threads of one process).
-pub fn resized_copy(case: &Path, n: usize, tag: &str) -> anyhow::Result<PathBuf> {
-    static COPIES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let k = COPIES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tag = format!("{tag}-{k}");
-    let text = std::fs::read_to_string(case.join("system/caseSize"))?;
-    let from = text
-        .lines()
-        .find(|l| l.starts_with("nx "))
-        .context("obstacle caseSize: no active 'nx' line")?
-        .to_string();
-    let elements = from
-        .split("beamElements")
-        .nth(1)
-        .map(|s| s.trim().trim_end_matches(';').to_string())
-        .context("obstacle caseSize: no beamElements")?;
-    let to = format!("nx {};  ny {n};  nz {n};  beamElements {elements};", 3 * n);
-    edited_copy(case, &tag, &[("system/caseSize", &from, &to)])
-}
-
-/// Sets top-level `key value;` entries of a dictionary file: the first line
-/// whose first word is the key is replaced; a missing key is an error.
-pub fn set_entries(file: &Path, entries: &[(&str, String)]) -> anyhow::Result<()> {
-    let text =
-        std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
-    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
-    for (key, value) in entries {
-        let line = lines
-            .iter_mut()
-            .find(|l| l.split_whitespace().next() == Some(key))
-            .with_context(|| format!("{}: no entry '{key}'", file.display()))?;
-        *line = format!("{key} {value};");
-    }
-    std::fs::write(file, lines.join("\n") + "\n")
-        .with_context(|| format!("cannot write {}", file.display()))?;
-    Ok(())
 }
 
 /// Largest steady obstacle solved by LU in `obstacle-convergence`
@@ -818,55 +535,6 @@ fn plot(
     }
     root.present()?;
     Ok(())
-}
-
-/// `fbi bench step-cost` (see [`step_cost`]).
-pub fn bench_step_cost() -> anyhow::Result<Report> {
-    let params = step_cost::StepCostParams::from_env()?;
-    let fbi = std::env::current_exe().context("the fbi binary")?;
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
-    let c = step_cost::step_cost(&fbi, &src, &params)?;
-    let table = step_cost::cost_table(&c)?;
-    let dir = bench_dir("step-cost");
-    std::fs::create_dir_all(&dir)?;
-    table.write_csv(&dir.join("step-cost.csv"))?;
-    let mut r = Report::new("step-cost");
-    r.check(Check::at_least(
-        "native: time steps run",
-        c.native.steps as f64,
-        params.native_steps as f64,
-    ));
-    if let Some(o) = &c.openfoam {
-        r.check(Check::at_least(
-            "OpenFOAM: time steps run",
-            o.steps as f64,
-            params.openfoam_steps as f64,
-        ));
-    }
-    r.detail("params", &params)
-        .detail("cost", &c)
-        .detail(
-            "openfoam",
-            c.openfoam_missing
-                .as_ref()
-                .map_or("run".to_string(), |w| format!("not run: {w}")),
-        )
-        .detail(
-            "step_time",
-            "monitor.csv wall_seconds per step: native = fluid + coupling + beams + output; \
-             OpenFOAM = time between two velocity frames at the sidecar (pimpleFoam's step + the sidecar's)",
-        )
-        .detail(
-            "memory",
-            "each path a child process; VmHWM of every process of its tree sampled every 20 ms in /proc, \
-             summed (OpenFOAM: sidecar + pimpleFoam; blockMesh ran before, not counted); maxrss_bytes is \
-             wait4's ru_maxrss, not below the largest process (see src/run/bench/process.rs)",
-        )
-        .detail("threads", rayon::current_num_threads())
-        .detail("load_average_1min", load_average())
-        .detail("output", dir.display().to_string());
-    r.table(table);
-    Ok(r)
 }
 
 #[cfg(test)]
