@@ -54,6 +54,7 @@ use crate::case::Control;
 use crate::mesh::locate::CellBins;
 use crate::mesh::trilinear::Trilinear;
 use crate::mesh::{hex8_shape, HexMesh};
+use crate::output::csv::MonitorTable;
 use crate::output::PvdSeries;
 use crate::report::{Check, Report};
 
@@ -350,14 +351,12 @@ fn have_openfoam_results(case: &Path, start: f64) -> bool {
 
 /// The mean of a monitor.csv column (NaN and zero-step rows skipped).
 fn monitor_mean(path: &Path, column: &str) -> Option<f64> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut lines = text.lines();
-    let k = lines.next()?.split(',').position(|h| h == column)?;
+    let m = MonitorTable::read(path).ok()?;
+    let k = m.index(column)?;
     let (mut s, mut n) = (0.0, 0);
-    for l in lines {
-        let mut f = l.split(',');
-        let step: f64 = f.clone().nth(1)?.parse().ok()?;
-        let v: f64 = f.nth(k)?.parse().ok()?;
+    for r in &m.rows {
+        // Column 1 is `step` in both monitors.
+        let (step, v) = (*r.get(1)?, *r.get(k)?);
         if step > 0.0 && v.is_finite() {
             s += v;
             n += 1;

@@ -27,14 +27,12 @@ fn edit(path: &Path, from: &str, to: &str) {
 
 /// The monitor columns by name.
 fn monitor(case: &Path) -> BTreeMap<String, Vec<f64>> {
-    let text = std::fs::read_to_string(case.join("fbi/native/monitor.csv")).unwrap();
-    let mut lines = text.lines();
-    let names: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let t = fbi::output::MonitorTable::read(&case.join("fbi/native/monitor.csv")).unwrap();
     let mut cols: BTreeMap<String, Vec<f64>> =
-        names.iter().map(|n| (n.clone(), Vec::new())).collect();
-    for l in lines {
-        for (n, v) in names.iter().zip(l.split(',')) {
-            cols.get_mut(n).unwrap().push(v.parse().unwrap());
+        t.names.iter().map(|n| (n.clone(), Vec::new())).collect();
+    for r in &t.rows {
+        for (n, v) in t.names.iter().zip(r) {
+            cols.get_mut(n).unwrap().push(*v);
         }
     }
     cols

@@ -132,19 +132,13 @@ fn obstacle_pipe_and_file_agree_and_hold_the_fluid_at_the_beam() {
 
     // Monitors: one row per time from 0 to 0.4, drag downstream once the
     // flow is steady; beams written at the 5 write times.
-    let csv = std::fs::read_to_string(pipe.dir.join("fbi/openfoam/monitor.csv")).unwrap();
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let csv = fbi::output::MonitorTable::read(&pipe.dir.join("fbi/openfoam/monitor.csv")).unwrap();
+    let header: Vec<&str> = csv.names.iter().map(String::as_str).collect();
     let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
+        csv.index(name)
             .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
     };
-    let rows: Vec<Vec<f64>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    let rows = &csv.rows;
     assert_eq!(rows.len(), 41);
     assert_eq!(header.last(), Some(&"tip_z"));
     let r = &rows[39];

@@ -20,11 +20,8 @@ fn coarse_channel() -> (tempfile::TempDir, std::path::PathBuf) {
     (tmp, case)
 }
 
-fn column(csv: &str, name: &str) -> Vec<f64> {
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let k = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name} in {header:?}"));
-    lines.map(|l| l.split(',').nth(k).unwrap().parse().unwrap()).collect()
+fn column(csv: &fbi::output::MonitorTable, name: &str) -> Vec<f64> {
+    csv.column(name).unwrap_or_else(|| panic!("no column {name} in {:?}", csv.names))
 }
 
 #[test]
@@ -35,7 +32,7 @@ fn channel_runs_and_outflow_equals_inflow_after_the_ramp() {
     assert!(out.status.success(), "fbi run failed:\n{log}");
 
     let dir = case.join("fbi/native");
-    let csv = std::fs::read_to_string(dir.join("monitor.csv")).unwrap();
+    let csv = fbi::output::MonitorTable::read(&dir.join("monitor.csv")).unwrap();
     let time = column(&csv, "time");
     assert_eq!(time.len(), 200, "one monitor row per step");
     assert!((time[199] - 0.2).abs() < 1e-12);

@@ -26,17 +26,10 @@ fn opts(end_time: Option<f64>) -> RunOptions {
 
 /// One monitor column by name.
 fn column(case: &Path, name: &str) -> Vec<f64> {
-    let text = std::fs::read_to_string(case.join("fbi/native/monitor.csv")).unwrap();
-    let mut lines = text.lines();
-    let k = lines
-        .next()
+    fbi::output::MonitorTable::read(&case.join("fbi/native/monitor.csv"))
         .unwrap()
-        .split(',')
-        .position(|c| c == name)
-        .unwrap_or_else(|| panic!("no column {name}"));
-    lines
-        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap())
-        .collect()
+        .column(name)
+        .unwrap_or_else(|| panic!("no column {name}"))
 }
 
 const PRESCRIBED: &str = r#"

@@ -103,13 +103,8 @@ fn final_diffs(a: &Path, b: &Path) -> Diffs {
 
 /// The monitor as (header, rows).
 fn monitor(c: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(c.join("fbi/native/monitor.csv")).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    (header, rows)
+    let t = fbi::output::MonitorTable::read(&c.join("fbi/native/monitor.csv")).unwrap();
+    (t.names, t.rows)
 }
 
 /// The restarted monitor has the uninterrupted one's rows: one per step, no

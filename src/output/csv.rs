@@ -1,5 +1,7 @@
 //! CSV monitors: one row per time step, flushed as written so that a run
-//! that stops early keeps every completed step.
+//! that stops early keeps every completed step; and [`MonitorTable`], the
+//! one reader of such a file (the verifications, benchmarks, `fbi compare`
+//! and the tests all read monitors through it).
 
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -119,6 +121,60 @@ impl Monitor {
     }
 }
 
+/// A monitor CSV read back: the header's column names and every following
+/// line as a row of numbers (`NaN` and `inf`, as [`Monitor::row`] writes
+/// them, are numbers). Rows are kept as they are, not checked against the
+/// header's length; the caller decides what a short row means.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MonitorTable {
+    pub names: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl MonitorTable {
+    /// Reads `path`. An empty file is a table without columns; a field that
+    /// is not a number is an error naming the file, the line and the field.
+    pub fn read(path: &Path) -> Result<MonitorTable, OutputError> {
+        let text = std::fs::read_to_string(path).map_err(|source| OutputError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut lines = text.lines();
+        let names = lines
+            .next()
+            .map(|h| h.split(',').map(|n| n.trim().to_string()).collect())
+            .unwrap_or_default();
+        let mut rows = Vec::new();
+        for (k, l) in lines.enumerate() {
+            let row = l
+                .split(',')
+                .enumerate()
+                .map(|(j, x)| {
+                    x.trim().parse::<f64>().map_err(|_| OutputError::MonitorField {
+                        path: path.to_path_buf(),
+                        line: k + 2,
+                        field: j + 1,
+                        text: x.to_string(),
+                    })
+                })
+                .collect::<Result<Vec<f64>, _>>()?;
+            rows.push(row);
+        }
+        Ok(MonitorTable { names, rows })
+    }
+
+    /// The index of the column `name`.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
+    }
+
+    /// The values of the column `name` over the rows.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.index(name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -160,5 +216,27 @@ mod tests {
         assert!(std::fs::read_to_string(&path)
             .unwrap()
             .starts_with("time,flux\n"));
+    }
+
+    #[test]
+    fn read_back_what_was_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("monitor.csv");
+        let mut m = Monitor::create(&path, &["time", "step", "max_u"]).unwrap();
+        m.row(&[0.0, 0.0, 1.5]).unwrap();
+        m.row(&[0.1, 1.0, f64::NAN]).unwrap();
+        m.row(&[0.2, 2.0, f64::INFINITY]).unwrap();
+        drop(m);
+        let t = MonitorTable::read(&path).unwrap();
+        assert_eq!(t.names, ["time", "step", "max_u"]);
+        assert_eq!(t.column("step").unwrap(), [0.0, 1.0, 2.0]);
+        let u = t.column("max_u").unwrap();
+        assert!(u[0] == 1.5 && u[1].is_nan() && u[2] == f64::INFINITY);
+        assert!(t.column("min_u").is_none());
+        std::fs::write(&path, "time,step\n0e0,0e0\n1e-1,x\n").unwrap();
+        let e = MonitorTable::read(&path).unwrap_err().to_string();
+        assert!(e.ends_with("monitor.csv:3: field 2 'x' is not a number"), "{e}");
+        std::fs::write(&path, "").unwrap();
+        assert_eq!(MonitorTable::read(&path).unwrap(), MonitorTable::default());
     }
 }

@@ -13,7 +13,7 @@ pub mod vtu;
 use std::io;
 use std::path::{Path, PathBuf};
 
-pub use csv::Monitor;
+pub use csv::{Monitor, MonitorTable};
 pub use pvd::PvdSeries;
 pub use scene::{write_beams_vtu, write_fluid_vtu};
 pub use restart::{read_restart, read_restart_meta, write_restart, Arrays};
@@ -38,6 +38,13 @@ pub enum OutputError {
         path: PathBuf,
         got: usize,
         expected: usize,
+    },
+    #[error("{path}:{line}: field {field} '{text}' is not a number")]
+    MonitorField {
+        path: PathBuf,
+        line: usize,
+        field: usize,
+        text: String,
     },
     #[error("{path}: header '{found}' differs from this run's '{expected}': the monitor belongs to another configuration")]
     Header {

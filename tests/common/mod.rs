@@ -319,24 +319,12 @@ pub struct MonitorCsv {
 
 impl MonitorCsv {
     pub fn read(case: &Path) -> MonitorCsv {
-        let path = case.join("fbi/native/monitor.csv");
-        let text =
-            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let mut lines = text.lines();
-        let names = lines
-            .next()
-            .unwrap_or("")
-            .split(',')
-            .map(str::to_string)
-            .collect();
-        let rows = lines
-            .map(|l| {
-                l.split(',')
-                    .map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN))
-                    .collect()
-            })
-            .collect();
-        MonitorCsv { names, rows }
+        let t = fbi::output::MonitorTable::read(&case.join("fbi/native/monitor.csv"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        MonitorCsv {
+            names: t.names,
+            rows: t.rows,
+        }
     }
 
     /// The values of one column over the rows.

@@ -12,6 +12,7 @@ use serde::Serialize;
 use super::process::{run_child, tail, ChildRun, ProcessPeak};
 use super::{line_l2, line_x, LINE_SAMPLES};
 use crate::compare::{openfoam_times, sample_cell_field};
+use crate::output::csv::MonitorTable;
 use crate::sidecar::launch::FoamEnv;
 use crate::sidecar::serve::load_hex;
 use crate::verify::cases::{resized_copy, set_entries};
@@ -67,25 +68,18 @@ pub fn run_openfoam_child(
 /// Per-step wall times (s) of steps 1.. from a `monitor.csv` of either path
 /// (columns `step` and `wall_seconds`).
 pub fn step_walls(monitor: &Path) -> anyhow::Result<Vec<f64>> {
-    let text = std::fs::read_to_string(monitor)
-        .with_context(|| format!("cannot read {}", monitor.display()))?;
-    let mut lines = text.lines();
-    let head: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let m = MonitorTable::read(monitor)?;
     let col = |name: &str| {
-        head.iter()
-            .position(|h| h.trim() == name)
+        m.index(name)
             .with_context(|| format!("{}: no column {name}", monitor.display()))
     };
     let (step, wall) = (col("step")?, col("wall_seconds")?);
     let mut out = Vec::new();
-    for (k, l) in lines.enumerate() {
-        let f: Vec<&str> = l.split(',').collect();
+    for (k, r) in m.rows.iter().enumerate() {
         let num = |j: usize| -> anyhow::Result<f64> {
-            f.get(j)
-                .and_then(|v| v.trim().parse().ok())
-                .with_context(|| {
-                    format!("{}: line {}: bad field {}", monitor.display(), k + 2, j + 1)
-                })
+            r.get(j).copied().with_context(|| {
+                format!("{}: line {}: bad field {}", monitor.display(), k + 2, j + 1)
+            })
         };
         if num(step)? >= 1.0 {
             out.push(num(wall)?);

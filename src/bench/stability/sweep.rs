@@ -15,6 +15,8 @@ use std::time::Instant;
 use anyhow::Context;
 use serde::Serialize;
 
+use crate::output::csv::MonitorTable;
+use crate::output::OutputError;
 use crate::verify::cases::copy_case;
 use crate::run::{run_case, RunOptions};
 
@@ -451,46 +453,32 @@ fn shorten(s: &str) -> String {
     s.chars().take(400).collect()
 }
 
-/// A monitor CSV: header and rows.
-struct MonitorTable {
-    header: Vec<String>,
-    rows: Vec<Vec<f64>>,
-}
-
+/// The sweep's monitor: missing before the run created it (refused), then
+/// read by [`MonitorTable::read`].
 fn read_monitor(path: &Path) -> anyhow::Result<MonitorTable> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
+    match MonitorTable::read(path) {
         // Refused before the monitor was created.
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
-    };
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .map(|h| h.split(',').map(str::to_string).collect())
-        .unwrap_or_default();
-    let mut rows = Vec::new();
-    for (k, l) in lines.enumerate() {
-        let row: Result<Vec<f64>, _> = l.split(',').map(|x| x.trim().parse::<f64>()).collect();
-        rows.push(
-            row.with_context(|| format!("{}:{}: not a row of numbers", path.display(), k + 2))?,
-        );
+        Err(OutputError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+            Ok(MonitorTable::default())
+        }
+        r => Ok(r?),
     }
-    Ok(MonitorTable { header, rows })
 }
 
-impl MonitorTable {
-    fn index(&self, name: &str) -> Option<usize> {
-        self.header.iter().position(|h| h == name)
-    }
+/// How the sweep reads a monitor: a missing column counts as 0, and a NaN
+/// anywhere in a column makes its maximum NaN.
+trait SweepMonitor {
+    fn get(&self, row: &[f64], name: &str) -> f64;
+    fn max(&self, name: &str) -> f64;
+    fn last(&self, name: &str) -> f64;
+    fn non_finite(&self) -> Vec<String>;
+}
+
+impl SweepMonitor for MonitorTable {
     fn get(&self, row: &[f64], name: &str) -> f64 {
         self.index(name)
             .and_then(|k| row.get(k).copied())
             .unwrap_or(0.0)
-    }
-    fn column(&self, name: &str) -> Option<Vec<f64>> {
-        let k = self.index(name)?;
-        Some(self.rows.iter().map(|r| r[k]).collect())
     }
     /// Largest value of a column (NaN if any is NaN: `f64::max` would hide it).
     fn max(&self, name: &str) -> f64 {
@@ -515,7 +503,7 @@ impl MonitorTable {
                     w.push(format!(
                         "monitor.csv: step {} column {} = {x}",
                         self.get(r, "step"),
-                        self.header[k]
+                        self.names[k]
                     ));
                 }
             }
@@ -599,7 +587,7 @@ mod tests {
     #[test]
     fn monitor_max_does_not_hide_nan() {
         let m = MonitorTable {
-            header: vec!["time".into(), "max_u".into()],
+            names: vec!["time".into(), "max_u".into()],
             rows: vec![vec![0.0, 1.0], vec![1.0, f64::NAN], vec![2.0, 2.0]],
         };
         assert!(m.max("max_u").is_nan());
