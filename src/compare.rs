@@ -439,6 +439,28 @@ fn default_lines(case: &Path, mesh: &HexMesh) -> anyhow::Result<Vec<SampleLine>>
 pub fn compare(case: &Path, opts: &CompareOptions) -> anyhow::Result<Report> {
     let control = Control::read(case)?;
     let t_end = opts.end_time.unwrap_or(control.end_time);
+    let ran = ensure_runs(case, opts, &control)?;
+    let native = NativeSeries::read(case)?;
+    let foam_mesh = load_hex(&case.join("constant/polyMesh"))?;
+    let times = common_times(case, &native, &control, t_end)?;
+    let samplers = Samplers::new(case, opts, &native.mesh, &foam_mesh)?;
+
+    let c = compare_times(&native, &foam_mesh, &samplers, &times)?;
+
+    let svg = case.join("fbi/compare.svg");
+    let last = c.times.last().context("no comparison")?;
+    plot(&svg, &samplers.lines, &c.last_profiles, last.time)
+        .with_context(|| format!("cannot write {}", svg.display()))?;
+    report(case, opts, &foam_mesh, &samplers.lines, &c, ran, &svg)
+}
+
+/// Runs the paths whose results are missing (both with `--rerun`); returns
+/// what ran (steps, wall time) for the report.
+fn ensure_runs(
+    case: &Path,
+    opts: &CompareOptions,
+    control: &Control,
+) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
     let mut ran = serde_json::Map::new();
     if opts.rerun || !case.join("fbi/native/run.pvd").is_file() {
         let s = crate::run::run_case(
@@ -469,9 +491,17 @@ pub fn compare(case: &Path, opts: &CompareOptions) -> anyhow::Result<Report> {
             serde_json::json!({"steps": s.serve.steps, "wall_seconds": s.wall_seconds}),
         );
     }
+    Ok(ran)
+}
 
-    let native = NativeSeries::read(case)?;
-    let foam_mesh = load_hex(&case.join("constant/polyMesh"))?;
+/// The output times both paths wrote after the start time and up to
+/// `t_end`: (time, OpenFOAM time directory, native VTU file).
+fn common_times(
+    case: &Path,
+    native: &NativeSeries,
+    control: &Control,
+    t_end: f64,
+) -> anyhow::Result<Vec<(f64, PathBuf, PathBuf)>> {
     let tol = 1e-6 * control.delta_t;
     let times: Vec<(f64, PathBuf, PathBuf)> = openfoam_times(case)
         .into_iter()
@@ -489,155 +519,272 @@ pub fn compare(case: &Path, opts: &CompareOptions) -> anyhow::Result<Report> {
         "{}: the native and OpenFOAM results have no output time in common",
         case.display()
     );
+    Ok(times)
+}
 
-    let native_bins = CellBins::new(&native.mesh)?;
-    let foam_bins = CellBins::new(&foam_mesh)?;
-    let centres: Vec<Vector3<f64>> = (0..foam_mesh.n_cells())
-        .map(|c| Trilinear::of_cell(&foam_mesh, c).map([0.0; 3]))
-        .collect();
-    let volumes: Vec<f64> = (0..foam_mesh.n_cells())
-        .map(|c| foam_mesh.signed_cell_volume(c))
-        .collect();
-    let at_centres = Sampler::new(&native.mesh, &native_bins, &centres);
-    let to_points = CellToPoint::new(&foam_mesh, &centres);
-    let lines = if opts.lines.is_empty() {
-        default_lines(case, &foam_mesh)?
-    } else {
-        opts.lines.clone()
-    };
-    let h = foam_bins.mean_cell_edge();
-    let line_points: Vec<Vec<Vector3<f64>>> = lines
-        .iter()
-        .map(|l| {
-            let (a, b) = (Vector3::from(l.a), Vector3::from(l.b));
-            let n = (((b - a).norm() / h) * opts.samples_per_cell as f64)
-                .ceil()
-                .max(1.0) as usize;
-            (0..=n)
-                .map(|k| a + (b - a) * (k as f64 / n as f64))
-                .collect()
+/// Where the fields are compared, built once for all times: the OpenFOAM
+/// cell centres and volumes, the sample lines and their points, and the
+/// samplers of both meshes there.
+struct Samplers {
+    centres: Vec<Vector3<f64>>,
+    volumes: Vec<f64>,
+    at_centres: Sampler,
+    to_points: CellToPoint,
+    lines: Vec<SampleLine>,
+    line_points: Vec<Vec<Vector3<f64>>>,
+    native_on_lines: Vec<Sampler>,
+    foam_on_lines: Vec<Sampler>,
+}
+
+impl Samplers {
+    fn new(
+        case: &Path,
+        opts: &CompareOptions,
+        native_mesh: &HexMesh,
+        foam_mesh: &HexMesh,
+    ) -> anyhow::Result<Samplers> {
+        let native_bins = CellBins::new(native_mesh)?;
+        let foam_bins = CellBins::new(foam_mesh)?;
+        let centres: Vec<Vector3<f64>> = (0..foam_mesh.n_cells())
+            .map(|c| Trilinear::of_cell(foam_mesh, c).map([0.0; 3]))
+            .collect();
+        let volumes: Vec<f64> = (0..foam_mesh.n_cells())
+            .map(|c| foam_mesh.signed_cell_volume(c))
+            .collect();
+        let at_centres = Sampler::new(native_mesh, &native_bins, &centres);
+        let to_points = CellToPoint::new(foam_mesh, &centres);
+        let lines = if opts.lines.is_empty() {
+            default_lines(case, foam_mesh)?
+        } else {
+            opts.lines.clone()
+        };
+        let h = foam_bins.mean_cell_edge();
+        let line_points: Vec<Vec<Vector3<f64>>> = lines
+            .iter()
+            .map(|l| {
+                let (a, b) = (Vector3::from(l.a), Vector3::from(l.b));
+                let n = (((b - a).norm() / h) * opts.samples_per_cell as f64)
+                    .ceil()
+                    .max(1.0) as usize;
+                (0..=n)
+                    .map(|k| a + (b - a) * (k as f64 / n as f64))
+                    .collect()
+            })
+            .collect();
+        let native_on_lines: Vec<Sampler> = line_points
+            .iter()
+            .map(|p| Sampler::new(native_mesh, &native_bins, p))
+            .collect();
+        let foam_on_lines: Vec<Sampler> = line_points
+            .iter()
+            .map(|p| Sampler::new(foam_mesh, &foam_bins, p))
+            .collect();
+        Ok(Samplers {
+            centres,
+            volumes,
+            at_centres,
+            to_points,
+            lines,
+            line_points,
+            native_on_lines,
+            foam_on_lines,
         })
-        .collect();
-    let native_on_lines: Vec<Sampler> = line_points
-        .iter()
-        .map(|p| Sampler::new(&native.mesh, &native_bins, p))
-        .collect();
-    let foam_on_lines: Vec<Sampler> = line_points
-        .iter()
-        .map(|p| Sampler::new(&foam_mesh, &foam_bins, p))
-        .collect();
+    }
+}
 
+/// The comparison at every common time, and the profiles of the last.
+struct Comparison {
+    times: Vec<TimeComparison>,
+    last_profiles: Vec<Profile>,
+}
+
+fn compare_times(
+    native: &NativeSeries,
+    foam_mesh: &HexMesh,
+    samplers: &Samplers,
+    times: &[(f64, PathBuf, PathBuf)],
+) -> anyhow::Result<Comparison> {
     let mut results = Vec::new();
     let mut last_profiles = Vec::new();
-    for (t, dir, vtu) in &times {
+    for (t, dir, vtu) in times {
         let un = native.velocity(vtu)?;
-        let field: crate::foam::VolField<[f64; 3]> = crate::foam::read_vol_field(dir.join("U"))?;
-        let uf = field.internal.values(foam_mesh.n_cells());
-        anyhow::ensure!(
-            uf.len() == foam_mesh.n_cells(),
-            "{}: {} values for {} cells",
-            dir.join("U").display(),
-            uf.len(),
-            foam_mesh.n_cells()
-        );
-        let (mut vol, mut d2, mut dx2, mut n2, mut bulk, mut bulk_foam) =
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        let mut native_at_centres = Vec::with_capacity(uf.len());
-        for (c, u) in at_centres.eval(&native.mesh, &un).into_iter().enumerate() {
-            let u = u.with_context(|| {
-                format!(
-                    "OpenFOAM cell {c} (centre {:?}) lies outside the native mesh",
-                    centres[c]
-                )
-            })?;
-            native_at_centres.push(u[0]);
-            let v = volumes[c];
-            let d: Vec<f64> = (0..3).map(|i| u[i] - uf[c][i]).collect();
-            vol += v;
-            d2 += v * d.iter().map(|x| x * x).sum::<f64>();
-            dx2 += v * d[0] * d[0];
-            n2 += v * u.iter().map(|x| x * x).sum::<f64>();
-            bulk += v * u[0];
-            bulk_foam += v * uf[c][0];
-        }
-        let (bulk, bulk_foam) = (bulk / vol, bulk_foam / vol);
-        let effect2: f64 = native_at_centres
-            .iter()
-            .zip(&volumes)
-            .map(|(u, v)| v * (u - bulk).powi(2))
-            .sum();
-        let foam_points = to_points.apply(&uf);
-        let mut per_line = Vec::new();
-        let mut profiles = Vec::new();
-        for (k, l) in lines.iter().enumerate() {
-            let a = native_on_lines[k].eval(&native.mesh, &un);
-            let b = foam_on_lines[k].eval(&foam_mesh, &foam_points);
-            let pairs: Vec<(f64, f64, f64)> = line_points[k]
-                .iter()
-                .zip(a.iter().zip(&b))
-                .filter_map(|(p, (a, b))| {
-                    Some((
-                        (p - line_points[k][0]).norm(),
-                        a.as_ref()?[0],
-                        b.as_ref()?[0],
-                    ))
-                })
-                .collect();
-            anyhow::ensure!(
-                !pairs.is_empty(),
-                "sample line '{}' lies outside the mesh",
-                l.name
-            );
-            let n = pairs.len() as f64;
-            per_line.push(LineComparison {
-                name: l.name.clone(),
-                rms_ux_difference: (pairs.iter().map(|p| (p.1 - p.2).powi(2)).sum::<f64>() / n)
-                    .sqrt(),
-                rms_ux_effect: (pairs.iter().map(|p| (p.1 - bulk).powi(2)).sum::<f64>() / n).sqrt(),
-                rms_ux_effect_openfoam: (pairs
-                    .iter()
-                    .map(|p| (p.2 - bulk_foam).powi(2))
-                    .sum::<f64>()
-                    / n)
-                    .sqrt(),
-                min_ux_native: pairs.iter().map(|p| p.1).fold(f64::INFINITY, f64::min),
-                min_ux_openfoam: pairs.iter().map(|p| p.2).fold(f64::INFINITY, f64::min),
-            });
-            profiles.push(pairs);
-        }
+        let uf = read_openfoam_velocity(dir, foam_mesh)?;
+        let cells = cell_differences(samplers, &native.mesh, &un, &uf)?;
+        let (per_line, profiles) =
+            line_profiles(samplers, &native.mesh, foam_mesh, &un, &uf, &cells)?;
         last_profiles = profiles;
         results.push(TimeComparison {
             time: *t,
-            l2_u_cells: (d2 / vol).sqrt(),
-            l2_ux_cells: (dx2 / vol).sqrt(),
-            l2_u_native: (n2 / vol).sqrt(),
-            l2_ux_effect_cells: (effect2 / vol).sqrt(),
-            bulk_ux: bulk,
+            l2_u_cells: (cells.d2 / cells.vol).sqrt(),
+            l2_ux_cells: (cells.dx2 / cells.vol).sqrt(),
+            l2_u_native: (cells.n2 / cells.vol).sqrt(),
+            l2_ux_effect_cells: (cells.effect2 / cells.vol).sqrt(),
+            bulk_ux: cells.bulk,
             lines: per_line,
         });
     }
+    Ok(Comparison {
+        times: results,
+        last_profiles,
+    })
+}
 
-    let svg = case.join("fbi/compare.svg");
-    let last = results.last().context("no comparison")?;
-    plot(&svg, &lines, &last_profiles, last.time)
-        .with_context(|| format!("cannot write {}", svg.display()))?;
+/// OpenFOAM's cell velocities of one time directory.
+fn read_openfoam_velocity(dir: &Path, foam_mesh: &HexMesh) -> anyhow::Result<Vec<[f64; 3]>> {
+    let field: crate::foam::VolField<[f64; 3]> = crate::foam::read_vol_field(dir.join("U"))?;
+    let uf = field.internal.values(foam_mesh.n_cells());
+    anyhow::ensure!(
+        uf.len() == foam_mesh.n_cells(),
+        "{}: {} values for {} cells",
+        dir.join("U").display(),
+        uf.len(),
+        foam_mesh.n_cells()
+    );
+    Ok(uf)
+}
+
+/// Volume integrals over the OpenFOAM cells of one time: the volume, the
+/// squared differences of u and u_x, the squared native u, the obstacle's
+/// effect (native u_x minus its bulk, squared) and the two bulk velocities.
+struct CellDifferences {
+    vol: f64,
+    d2: f64,
+    dx2: f64,
+    n2: f64,
+    effect2: f64,
+    bulk: f64,
+    bulk_foam: f64,
+}
+
+/// The native field at every OpenFOAM cell centre against the cell value.
+fn cell_differences(
+    s: &Samplers,
+    native_mesh: &HexMesh,
+    un: &[[f64; 3]],
+    uf: &[[f64; 3]],
+) -> anyhow::Result<CellDifferences> {
+    let (mut vol, mut d2, mut dx2, mut n2, mut bulk, mut bulk_foam) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut native_at_centres = Vec::with_capacity(uf.len());
+    for (c, u) in s.at_centres.eval(native_mesh, un).into_iter().enumerate() {
+        let u = u.with_context(|| {
+            format!(
+                "OpenFOAM cell {c} (centre {:?}) lies outside the native mesh",
+                s.centres[c]
+            )
+        })?;
+        native_at_centres.push(u[0]);
+        let v = s.volumes[c];
+        let d: Vec<f64> = (0..3).map(|i| u[i] - uf[c][i]).collect();
+        vol += v;
+        d2 += v * d.iter().map(|x| x * x).sum::<f64>();
+        dx2 += v * d[0] * d[0];
+        n2 += v * u.iter().map(|x| x * x).sum::<f64>();
+        bulk += v * u[0];
+        bulk_foam += v * uf[c][0];
+    }
+    let (bulk, bulk_foam) = (bulk / vol, bulk_foam / vol);
+    let effect2: f64 = native_at_centres
+        .iter()
+        .zip(&s.volumes)
+        .map(|(u, v)| v * (u - bulk).powi(2))
+        .sum();
+    Ok(CellDifferences {
+        vol,
+        d2,
+        dx2,
+        n2,
+        effect2,
+        bulk,
+        bulk_foam,
+    })
+}
+
+/// A profile along one line: (distance from its start, native u_x,
+/// OpenFOAM u_x) at the points inside both meshes.
+type Profile = Vec<(f64, f64, f64)>;
+
+/// Both fields along every sample line: the per-line RMS differences and
+/// effects, and the profiles.
+fn line_profiles(
+    s: &Samplers,
+    native_mesh: &HexMesh,
+    foam_mesh: &HexMesh,
+    un: &[[f64; 3]],
+    uf: &[[f64; 3]],
+    cells: &CellDifferences,
+) -> anyhow::Result<(Vec<LineComparison>, Vec<Profile>)> {
+    let (bulk, bulk_foam) = (cells.bulk, cells.bulk_foam);
+    let foam_points = s.to_points.apply(uf);
+    let mut per_line = Vec::new();
+    let mut profiles = Vec::new();
+    for (k, l) in s.lines.iter().enumerate() {
+        let a = s.native_on_lines[k].eval(native_mesh, un);
+        let b = s.foam_on_lines[k].eval(foam_mesh, &foam_points);
+        let pairs: Profile = s.line_points[k]
+            .iter()
+            .zip(a.iter().zip(&b))
+            .filter_map(|(p, (a, b))| {
+                Some((
+                    (p - s.line_points[k][0]).norm(),
+                    a.as_ref()?[0],
+                    b.as_ref()?[0],
+                ))
+            })
+            .collect();
+        anyhow::ensure!(
+            !pairs.is_empty(),
+            "sample line '{}' lies outside the mesh",
+            l.name
+        );
+        let n = pairs.len() as f64;
+        per_line.push(LineComparison {
+            name: l.name.clone(),
+            rms_ux_difference: (pairs.iter().map(|p| (p.1 - p.2).powi(2)).sum::<f64>() / n)
+                .sqrt(),
+            rms_ux_effect: (pairs.iter().map(|p| (p.1 - bulk).powi(2)).sum::<f64>() / n).sqrt(),
+            rms_ux_effect_openfoam: (pairs
+                .iter()
+                .map(|p| (p.2 - bulk_foam).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt(),
+            min_ux_native: pairs.iter().map(|p| p.1).fold(f64::INFINITY, f64::min),
+            min_ux_openfoam: pairs.iter().map(|p| p.2).fold(f64::INFINITY, f64::min),
+        });
+        profiles.push(pairs);
+    }
+    Ok((per_line, profiles))
+}
+
+/// The report: the check on the first line at the last time, and the details.
+fn report(
+    case: &Path,
+    opts: &CompareOptions,
+    foam_mesh: &HexMesh,
+    lines: &[SampleLine],
+    c: &Comparison,
+    ran: serde_json::Map<String, serde_json::Value>,
+    svg: &Path,
+) -> anyhow::Result<Report> {
+    let last = c.times.last().context("no comparison")?;
     let mut report = Report::new("compare");
-    let c = &last.lines[0];
+    let first = &last.lines[0];
     report.check(Check::at_most(
         format!(
             "{} u_x RMS difference / obstacle effect at t = {}",
-            c.name, last.time
+            first.name, last.time
         ),
-        c.rms_ux_difference / c.rms_ux_effect,
+        first.rms_ux_difference / first.rms_ux_effect,
         opts.max_relative_difference,
     ));
     report
         .detail("case", case.display().to_string())
         .detail("cells", foam_mesh.n_cells())
-        .detail("lines", &lines)
-        .detail("times", &results)
-        .detail("centreline_rms_ux_difference", c.rms_ux_difference)
-        .detail("centreline_rms_ux_effect", c.rms_ux_effect)
+        .detail("lines", lines)
+        .detail("times", &c.times)
+        .detail("centreline_rms_ux_difference", first.rms_ux_difference)
+        .detail("centreline_rms_ux_effect", first.rms_ux_effect)
         .detail(
             "seconds_per_step",
             serde_json::json!({
@@ -651,7 +798,7 @@ pub fn compare(case: &Path, opts: &CompareOptions) -> anyhow::Result<Report> {
             "profiles",
             lines
                 .iter()
-                .zip(&last_profiles)
+                .zip(&c.last_profiles)
                 .map(|(l, p)| serde_json::json!({"line": l.name, "time": last.time, "s_native_openfoam": p}))
                 .collect::<Vec<_>>(),
         );
