@@ -257,19 +257,10 @@ pub fn bench_fluid_step() -> anyhow::Result<Report> {
     if large() {
         configs = vec![(32, 4)];
     }
-    // Experiments: `FBI_FLUID_BENCH_N=16` (one size, 6 steps), and
-    // `FBI_FLUID_BENCH_DEFAULT_ONLY=1` (no former-solver run).
-    if let Some(n) = std::env::var("FBI_FLUID_BENCH_N")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        configs = vec![(n, if n >= 32 { 4 } else { 6 })];
-    }
-    let default_only = std::env::var("FBI_FLUID_BENCH_DEFAULT_ONLY").is_ok_and(|v| v == "1");
     for (n, steps) in configs {
         let mut pair = Vec::new();
         // The former solver at 96x32x32 costs minutes per step: new only there.
-        let strategies = if n >= 32 || default_only {
+        let strategies = if n >= 32 {
             vec![default_strategy()]
         } else {
             vec![baseline(), default_strategy()]
@@ -400,18 +391,11 @@ pub fn bench_fluid_linearisation() -> anyhow::Result<Report> {
         ),
     ];
     let mut runs = Vec::new();
-    let mut configs: Vec<(usize, usize)> = if large() {
+    let configs: Vec<(usize, usize)> = if large() {
         vec![(16, 20)]
     } else {
         vec![(8, 40), (16, 10)]
     };
-    // Experiments: `FBI_FLUID_BENCH_N=8` runs one size.
-    if let Some(n) = std::env::var("FBI_FLUID_BENCH_N")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok())
-    {
-        configs.retain(|c| c.0 == n);
-    }
     for &(n, steps) in &configs {
         let reference = step_run(n, &tight, steps)?;
         // Yardstick: the time discretisation error at this dt, estimated

@@ -66,7 +66,7 @@ pub fn tasks() -> Vec<Task> {
             run: linalg::bench_saddle,
         },
         Task { name: "step-cost", about: "obstacle 96x32x32: wall time per step (first, median) and peak memory, native vs OpenFOAM side by side (FBI_BENCH_STEP_NATIVE/OPENFOAM steps, FBI_BENCH_STEP_SMALL=1: 24x8x8)", run: scenes::bench_step_cost },
-        Task { name: "stability", about: "stress suite: penalty, time step, viscosity, beam stiffness, fibre density sweeps; divergence detected and reported, no silent NaN", run: stability::bench_stability },
+        Task { name: "stability", about: "stress suite: penalty, time step, viscosity, beam stiffness, fibre density sweeps; divergence detected and reported, no silent NaN (FBI_STABILITY_KEEP=1 keeps the run directories)", run: stability::bench_stability },
     ]
 }
 

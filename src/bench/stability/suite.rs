@@ -15,6 +15,11 @@
 //! last good state, no run is refused before its first step, and every
 //! sweep has at least one finished run. Diverging is allowed: which runs
 //! diverge, where and why is the result, in `detail.runs` and `detail.table`.
+//!
+//! Setting: `FBI_STABILITY_KEEP=1` keeps every run's case copy and output
+//! (under `$TMPDIR/fbi-stability-PID/`, one directory per run) for
+//! inspection instead of removing them; the report names the directory in
+//! `detail.kept_runs` (null when the runs were removed).
 
 use serde::Serialize;
 
@@ -190,6 +195,7 @@ pub fn run_suite(sweeps: &[Sweep]) -> anyhow::Result<Report> {
     r.detail("sweeps", sweeps);
     r.detail("table", runs.iter().map(table_row).collect::<Vec<_>>());
     r.detail("runs", &runs);
+    r.detail("kept_runs", keep.then(|| scratch.display().to_string()));
     Ok(r)
 }
 
