@@ -13,7 +13,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// How a file of the copied case is broken.
 enum Edit {
@@ -846,21 +846,11 @@ fn run(case: &Path, limit: Duration) -> Option<(bool, String)> {
         .stderr(std::fs::File::create(&err).unwrap())
         .spawn()
         .expect("start fbi");
-    let t0 = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return Some((
-                status.success(),
-                std::fs::read_to_string(&err).unwrap_or_default(),
-            ));
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let status = common::try_wait_bounded(&mut child, limit)?;
+    Some((
+        status.success(),
+        std::fs::read_to_string(&err).unwrap_or_default(),
+    ))
 }
 
 fn base(case: &str) -> PathBuf {

@@ -9,11 +9,11 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use common::{adapter_dir, copy_case, foam_command, have_adapter, run_foam};
+use common::{adapter_dir, copy_case, foam_command, have_adapter, run_foam, wait_bounded};
 use fbi::sidecar::{Exchange, ExchangeError, ExchangeParams, Mode, Sources, Velocities};
 
 /// A fresh copy of a test case with its mesh, the exchange set to `mode`,
@@ -104,28 +104,6 @@ fn start(dir: &Path, solver: &str, np: usize) -> Child {
 
 fn solver_log(dir: &Path) -> String {
     std::fs::read_to_string(dir.join("log.solver")).unwrap_or_default()
-}
-
-/// Waits for a child with a hang guard: a child still running after
-/// `limit` is killed and reported, never waited for forever.
-fn wait_bounded(
-    child: &mut Child,
-    limit: Duration,
-    what: &str,
-    log: impl Fn() -> String,
-) -> ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{what} still running after {limit:?}; log:\n{}", log());
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Connects to the solver, failing with its log if it dies first.

@@ -14,12 +14,13 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use common::{
     adapter_dir, copy_case, fbi_bin, foam_command, have_adapter, max_abs_diff, read_cell_vectors,
+    wait_bounded,
 };
 
 fn obstacle() -> PathBuf {
@@ -215,21 +216,6 @@ fn start_fbi(args: &[&str], case: &Path) -> Child {
         .expect("cannot start fbi")
 }
 
-fn wait_bounded(child: &mut Child, limit: Duration, what: &str) -> ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{what} still running after {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 fn stderr_of(child: Child) -> String {
     let out = child.wait_with_output().unwrap();
     String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr)
@@ -245,11 +231,11 @@ fn sidecar_command_serves_a_solver_started_by_hand() {
     add_fvoptions(&case, "pipe");
     let mut fbi = start_fbi(&["sidecar"], &case);
     let mut solver = start_pimple(&case);
-    let s = wait_bounded(&mut solver, Duration::from_secs(60), "pimpleFoam");
+    let s = wait_bounded(&mut solver, Duration::from_secs(60), "pimpleFoam", String::new);
     let log = std::fs::read_to_string(case.join("log.pimpleFoam")).unwrap();
     assert!(s.success(), "pimpleFoam failed:\n{log}");
     assert!(
-        wait_bounded(&mut fbi, Duration::from_secs(30), "fbi sidecar").success(),
+        wait_bounded(&mut fbi, Duration::from_secs(30), "fbi sidecar", String::new).success(),
         "{}",
         stderr_of(fbi)
     );
@@ -327,6 +313,7 @@ fn killed_solver_fails_fbi_run(mode: &str) {
         &mut fbi,
         Duration::from_secs(45),
         "fbi run after pimpleFoam was killed",
+        String::new,
     );
     let msg = stderr_of(fbi);
     eprintln!(
@@ -388,6 +375,7 @@ fn killed_sidecar_stops_the_solver(mode: &str) {
         &mut solver,
         Duration::from_secs(45),
         "pimpleFoam after the sidecar was killed",
+        String::new,
     );
     let log = std::fs::read_to_string(case.join("log.pimpleFoam")).unwrap();
     eprintln!(

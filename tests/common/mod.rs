@@ -2,7 +2,8 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command, ExitStatus};
+use std::time::{Duration, Instant};
 
 /// Where Debian's OpenFOAM v1912 keeps its configuration.
 pub const FOAM_ETC: &str = "/usr/share/openfoam/etc";
@@ -349,4 +350,40 @@ pub fn fbi_run(case: &Path) -> (bool, String) {
         out.status.success(),
         String::from_utf8_lossy(&out.stderr).to_string(),
     )
+}
+
+/// Waits for `child` at most `limit` (polling every 20 ms): its exit status,
+/// or `None` once a child still running after `limit` has been killed and
+/// reaped. No test waits for a child forever.
+pub fn try_wait_bounded(child: &mut Child, limit: Duration) -> Option<ExitStatus> {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return Some(s);
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// [`try_wait_bounded`], a hang a test failure: panics naming `what` and
+/// the limit, with `log()` (e.g. the child's log file) when it is not empty.
+pub fn wait_bounded(
+    child: &mut Child,
+    limit: Duration,
+    what: &str,
+    log: impl Fn() -> String,
+) -> ExitStatus {
+    try_wait_bounded(child, limit).unwrap_or_else(|| {
+        let log = log();
+        if log.is_empty() {
+            panic!("{what} still running after {limit:?}")
+        } else {
+            panic!("{what} still running after {limit:?}; log:\n{log}")
+        }
+    })
 }
