@@ -27,14 +27,12 @@ fn edit(path: &Path, from: &str, to: &str) {
 
 /// The monitor columns by name.
 fn monitor(case: &Path) -> BTreeMap<String, Vec<f64>> {
-    let text = std::fs::read_to_string(case.join("fbi/native/monitor.csv")).unwrap();
-    let mut lines = text.lines();
-    let names: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let t = fbi::output::MonitorTable::read(&case.join("fbi/native/monitor.csv")).unwrap();
     let mut cols: BTreeMap<String, Vec<f64>> =
-        names.iter().map(|n| (n.clone(), Vec::new())).collect();
-    for l in lines {
-        for (n, v) in names.iter().zip(l.split(',')) {
-            cols.get_mut(n).unwrap().push(v.parse().unwrap());
+        t.names.iter().map(|n| (n.clone(), Vec::new())).collect();
+    for r in &t.rows {
+        for (n, v) in t.names.iter().zip(r) {
+            cols.get_mut(n).unwrap().push(*v);
         }
     }
     cols
@@ -242,7 +240,8 @@ fn a_diverging_run_reports_and_writes_its_last_good_state() {
 
 #[test]
 fn lattice_geometry_covers_the_struts_at_every_angle() {
-    use fbi::verify::coupling::{lattice_case, lattice_geometry};
+    use fbi::verify::cases::lattice_case;
+    use fbi::verify::coupling::lattice_geometry;
     let s = lattice_geometry(&lattice_case(), 0.5, 20).unwrap();
     for x in &s {
         assert!(
