@@ -8,7 +8,7 @@
 //! Layout: [`tf`] and [`sr`] are the element kernels (energy, residual,
 //! consistent tangent); [`system`] numbers DoFs, assembles, runs Newton,
 //! load stepping and time stepping; [`config`] is the `beamProperties`
-//! input; [`verify`] holds the `fbi verify beam-*` studies. [`ad`] and
+//! input (the `fbi verify beam-*` studies are in [`crate::verify::beam`]). [`ad`] and
 //! [`rotation`] are the dual-number and finite-rotation helpers the SR
 //! kernel is written with. [`contact`] is beam-to-beam point-to-point
 //! penalty contact (`contact { penalty ...; }` in beamProperties), part of

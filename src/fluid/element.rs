@@ -33,7 +33,8 @@
 
 use crate::mesh::{hex8_shape, hex8_shape_deriv};
 
-/// Gauss points of the 2x2x2 rule (weights all 1).
+/// Gauss points of the 2x2x2 rule (weights all 1): the two-point rule of
+/// [`crate::quadrature`], as a constant for the kernel's unrolled loops.
 pub(crate) const GAUSS2: [f64; 2] = [-0.577_350_269_189_625_8, 0.577_350_269_189_625_8];
 
 /// Linear-element constant m_k of the stabilisation parameters.
@@ -412,6 +413,15 @@ pub(crate) fn element_kernel_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gauss2_is_the_two_point_rule_of_the_quadrature_module() {
+        let (x, w) = crate::quadrature::gauss_legendre(2);
+        for k in 0..2 {
+            assert!((x[k] - GAUSS2[k]).abs() <= f64::EPSILON, "point {k}: {} vs {}", x[k], GAUSS2[k]);
+            assert!((w[k] - 1.0).abs() <= 2.0 * f64::EPSILON, "weight {k}: {}", w[k]);
+        }
+    }
 
     fn sample_element() -> ElementData {
         // A distorted hex with arbitrary nodal values.

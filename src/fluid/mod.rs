@@ -10,8 +10,9 @@
 //! `element` (the kernel and the stabilisation parameters, documented
 //! there), `sparse` (pattern, scatter map, colouring), [`linear`] (LU,
 //! ILU(0)-GMRES), [`settings`] (the case's `nativeFluid` switches),
-//! [`solver`] (the time stepper), [`verify`] (Ethier–Steinman,
-//! duct flow, slip flux, the step benchmark).
+//! [`solver`] (the time stepper). The verifications (Ethier–Steinman,
+//! duct flow, slip flux) are in [`crate::verify::fluid`], the step
+//! benchmarks in [`crate::bench::fluid`].
 //!
 //! ```
 //! use fbi::fluid::{FluidBcs, FluidParams, FluidSolver, TimeFunction, VelocityBc};

@@ -39,7 +39,7 @@ pub const EXUDYN_ELBOW_MIN: (f64, f64) = (10.87, -4.06);
 /// dt = 0.05), also stated in its example file: tip max, tip min, elbow
 /// min as (time, value).
 pub const EXUDYN_10_PER_LEG: [(f64, f64); 3] = [(7.40, 8.24), (15.85, -9.75), (10.85, -4.07)];
-/// The digitised curve of /work/shared/references/beams.md, labelled
+/// The digitised curve of `docs/references.md` (right-angle cantilever), labelled
 /// "elbow" there: (time, value). Its amplitudes and its double hump near
 /// t = 23..26 are those of the free tip (see [`verify_dynamics`]).
 pub const BEAMS_MD_RIGHT_ANGLE: [(f64, f64); 4] =

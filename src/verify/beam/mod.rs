@@ -1,5 +1,5 @@
 //! Beam verifications (`fbi verify beam-*`): worked examples against exact
-//! solutions and published reference values (/work/shared/references/beams.md),
+//! solutions and published reference values (`docs/references.md`, section Beams),
 //! one case per file. Each `*_study` function runs a parameterised version
 //! that the cargo tests call with cheap settings; the `verify_*` functions
 //! run the full study and turn it into a [`Report`](crate::report::Report).

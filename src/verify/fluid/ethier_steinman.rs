@@ -26,13 +26,6 @@ use crate::mesh::trilinear::Trilinear;
 use crate::mesh::{hex8_shape, HexMesh};
 use crate::report::{Check, Report};
 
-/// 3-point Gauss rule on [-1, 1].
-const G3: [(f64, f64); 3] = [
-    (-0.774_596_669_241_483_4, 5.0 / 9.0),
-    (0.0, 8.0 / 9.0),
-    (0.774_596_669_241_483_4, 5.0 / 9.0),
-];
-
 /// L2 norms of (u_h - u) and of the mean-free pressure difference, with the
 /// 3x3x3 Gauss rule per cell. `dofs` interleaved (u, v, w, p).
 pub fn l2_errors(
@@ -41,6 +34,8 @@ pub fn l2_errors(
     u: &dyn Fn(&Point3<f64>) -> Vector3<f64>,
     p: &dyn Fn(&Point3<f64>) -> f64,
 ) -> (f64, f64) {
+    let (gx, gw) = crate::quadrature::gauss_legendre(3);
+    let g3: Vec<(f64, f64)> = gx.into_iter().zip(gw).collect();
     // Pass 1: means; pass 2: errors.
     let mut vol = 0.0;
     let (mut mean_h, mut mean_e) = (0.0, 0.0);
@@ -49,9 +44,9 @@ pub fn l2_errors(
     for cell in &mesh.cells {
         let xe = cell.map(|n| mesh.points[n].coords);
         let jacobian = Trilinear::new(&cell.map(|n| mesh.points[n]));
-        for &(c, wc) in &G3 {
-            for &(b, wb) in &G3 {
-                for &(a, wa) in &G3 {
+        for &(c, wc) in &g3 {
+            for &(b, wb) in &g3 {
+                for &(a, wa) in &g3 {
                     let det = jacobian.jacobian([a, b, c]).determinant();
                     let n = hex8_shape([a, b, c]);
                     let mut x = Vector3::zeros();
