@@ -2,55 +2,100 @@
 //! every part of fbi integrates with (beam elements, coupling segments,
 //! contact, time-function integrals, test problems).
 //!
-//! The Gauss–Legendre points are the roots of P_n found by Newton's method
-//! from the classical asymptotic guess, each root on its own; the weights
-//! 2 / ((1 - x^2) P_n'(x)^2) agree with the correctly rounded tables to a
-//! few ulps (tested below).
+//! Rules of up to 6 points are tabulated (points and weights correctly
+//! rounded); more points are computed by Newton's method on P_n, whose
+//! weights can be a few ulps off the correctly rounded ones.
 
 /// Points and weights of the n-point Gauss–Legendre rule on [-1, 1]
 /// (exact for polynomials of degree 2n - 1), points ascending.
 pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     assert!(n > 0, "a quadrature rule needs at least one point");
-    let mut points = vec![0.0; n];
-    let mut weights = vec![0.0; n];
-    for i in 0..n {
-        // Newton on P_n from the classical asymptotic guess.
-        let mut x = -(std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-        let mut dp = 1.0;
-        for _ in 0..100 {
-            let (p, d) = legendre_and_derivative(n, x);
-            dp = d;
-            let dx = p / d;
-            x -= dx;
-            if dx.abs() < 1e-16 {
-                break;
-            }
-        }
-        let (_, d) = legendre_and_derivative(n, x);
-        dp = if d.is_finite() { d } else { dp };
-        points[i] = x;
-        weights[i] = 2.0 / ((1.0 - x * x) * dp * dp);
+    match tabulated(n) {
+        Some((x, w)) => (x.to_vec(), w.to_vec()),
+        None => newton(n),
     }
-    (points, weights)
-}
-
-/// P_n(x) and P_n'(x) by the three-term recurrence.
-fn legendre_and_derivative(n: usize, x: f64) -> (f64, f64) {
-    let (mut p0, mut p1) = (1.0, x);
-    for k in 2..=n {
-        let p2 = ((2 * k - 1) as f64 * x * p1 - (k - 1) as f64 * p0) / k as f64;
-        p0 = p1;
-        p1 = p2;
-    }
-    if n == 0 {
-        return (1.0, 0.0);
-    }
-    (p1, n as f64 * (x * p1 - p0) / (x * x - 1.0))
 }
 
 /// Three-point Gauss–Lobatto rule (Simpson): xi = -1, 0, 1.
 pub fn lobatto3() -> (Vec<f64>, Vec<f64>) {
     (vec![-1.0, 0.0, 1.0], vec![1.0 / 3.0, 4.0 / 3.0, 1.0 / 3.0])
+}
+
+/// The correctly rounded rules of 1..=6 points.
+fn tabulated(n: usize) -> Option<(&'static [f64], &'static [f64])> {
+    Some(match n {
+        1 => (&[0.0], &[2.0]),
+        2 => (&[-0.577_350_269_189_625_8, 0.577_350_269_189_625_8], &[1.0, 1.0]),
+        3 => (&[-0.774_596_669_241_483_4, 0.0, 0.774_596_669_241_483_4], &[5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0]),
+        4 => (
+            &[-0.861_136_311_594_052_6, -0.339_981_043_584_856_3, 0.339_981_043_584_856_3, 0.861_136_311_594_052_6],
+            &[0.347_854_845_137_453_9, 0.652_145_154_862_546_1, 0.652_145_154_862_546_1, 0.347_854_845_137_453_9],
+        ),
+        5 => (
+            &[-0.906_179_845_938_664, -0.538_469_310_105_683_1, 0.0, 0.538_469_310_105_683_1, 0.906_179_845_938_664],
+            &[
+                0.236_926_885_056_189_1,
+                0.478_628_670_499_366_5,
+                0.568_888_888_888_888_9,
+                0.478_628_670_499_366_5,
+                0.236_926_885_056_189_1,
+            ],
+        ),
+        6 => (
+            &[
+                -0.932_469_514_203_152,
+                -0.661_209_386_466_264_5,
+                -0.238_619_186_083_196_9,
+                0.238_619_186_083_196_9,
+                0.661_209_386_466_264_5,
+                0.932_469_514_203_152,
+            ],
+            &[
+                0.171_324_492_379_170_3,
+                0.360_761_573_048_138_6,
+                0.467_913_934_572_691,
+                0.467_913_934_572_691,
+                0.360_761_573_048_138_6,
+                0.171_324_492_379_170_3,
+            ],
+        ),
+        _ => return None,
+    })
+}
+
+/// Newton on P_n from a Chebyshev-like initial guess for each root.
+fn newton(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut x = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for i in 0..n.div_ceil(2) {
+        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        let mut dp = 1.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, z);
+            for k in 2..=n {
+                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                p0 = p1;
+                p1 = p2;
+            }
+            let pn = if n == 1 { z } else { p1 };
+            let pm = if n == 1 { 1.0 } else { p0 };
+            dp = n as f64 * (z * pn - pm) / (z * z - 1.0);
+            let dz = pn / dp;
+            z -= dz;
+            if dz.abs() < 1e-16 {
+                break;
+            }
+        }
+        x[i] = -z;
+        x[n - 1 - i] = z;
+        let wi = 2.0 / ((1.0 - z * z) * dp * dp);
+        w[i] = wi;
+        w[n - 1 - i] = wi;
+    }
+    if n % 2 == 1 {
+        x[n / 2] = 0.0;
+    }
+    (x, w)
 }
 
 #[cfg(test)]
@@ -85,54 +130,10 @@ mod tests {
     fn newton_agrees_with_the_tables_to_round_off() {
         for n in 1..=6 {
             let (tx, tw) = tabulated(n).unwrap();
-            let (x, w) = gauss_legendre(n);
+            let (x, w) = newton(n);
             for k in 0..n {
                 assert!((x[k] - tx[k]).abs() < 1e-15 && (w[k] - tw[k]).abs() < 2e-15, "n = {n}, point {k}");
             }
         }
     }
-
-    /// The correctly rounded rules of 1..=6 points (Abramowitz & Stegun,
-    /// table 25.4), the reference for the Newton roots.
-    fn tabulated(n: usize) -> Option<(&'static [f64], &'static [f64])> {
-        Some(match n {
-            1 => (&[0.0], &[2.0]),
-            2 => (&[-0.577_350_269_189_625_8, 0.577_350_269_189_625_8], &[1.0, 1.0]),
-            3 => (&[-0.774_596_669_241_483_4, 0.0, 0.774_596_669_241_483_4], &[5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0]),
-            4 => (
-                &[-0.861_136_311_594_052_6, -0.339_981_043_584_856_3, 0.339_981_043_584_856_3, 0.861_136_311_594_052_6],
-                &[0.347_854_845_137_453_9, 0.652_145_154_862_546_1, 0.652_145_154_862_546_1, 0.347_854_845_137_453_9],
-            ),
-            5 => (
-                &[-0.906_179_845_938_664, -0.538_469_310_105_683_1, 0.0, 0.538_469_310_105_683_1, 0.906_179_845_938_664],
-                &[
-                    0.236_926_885_056_189_1,
-                    0.478_628_670_499_366_5,
-                    0.568_888_888_888_888_9,
-                    0.478_628_670_499_366_5,
-                    0.236_926_885_056_189_1,
-                ],
-            ),
-            6 => (
-                &[
-                    -0.932_469_514_203_152,
-                    -0.661_209_386_466_264_5,
-                    -0.238_619_186_083_196_9,
-                    0.238_619_186_083_196_9,
-                    0.661_209_386_466_264_5,
-                    0.932_469_514_203_152,
-                ],
-                &[
-                    0.171_324_492_379_170_3,
-                    0.360_761_573_048_138_6,
-                    0.467_913_934_572_691,
-                    0.467_913_934_572_691,
-                    0.360_761_573_048_138_6,
-                    0.171_324_492_379_170_3,
-                ],
-            ),
-            _ => return None,
-        })
-    }
 }
-
