@@ -381,7 +381,7 @@ fn default_lines(case: &Path, mesh: &HexMesh) -> anyhow::Result<Vec<SampleLine>>
     if let Some(bc) = crate::case::beams::read_beam_case(case)? {
         let m = bc.model()?;
         let sys = &m.system;
-        for e in 0..sys.elements.len() {
+        for e in 0..sys.elements().len() {
             let h = sys.element_hermite(e, sys.state());
             for k in 0..=8 {
                 let r = h.r(-1.0 + 0.25 * k as f64);

@@ -72,7 +72,7 @@ monitors { elbow { beam frame; node 2; quantity displacement; } }
 "#;
     let mut m = model(text).unwrap();
     assert_eq!(m.analysis, Analysis::Dynamic { dt: 0.25, end_time: 1.0 });
-    assert!((m.system.gen_alpha.rho_inf - 0.9).abs() < 1e-15);
+    assert!((m.system.gen_alpha().rho_inf - 0.9).abs() < 1e-15);
     let samples = m.run().unwrap();
     assert_eq!(samples.len(), 5);
     let z = samples.last().unwrap().values[0].1[2];

@@ -73,7 +73,7 @@ fn contact_dictionary_builds_a_contact_model_and_names_bad_entries() {
     let mut m = case(CASE).unwrap();
     m.run().unwrap();
     let sys = &m.system;
-    let pts = sys.contact.as_ref().unwrap().points(sys, sys.state());
+    let pts = sys.contact().unwrap().points(sys, sys.state());
     assert_eq!(pts.len(), 1, "{pts:?}");
     // Same set-up as CrossingSetup::default() (EI = 1, g0 = 5e-5); the
     // finite EA of this section (3.1e3) is the only difference.
@@ -85,7 +85,7 @@ fn contact_dictionary_builds_a_contact_model_and_names_bad_entries() {
     );
 
     let none = case(&CASE.replace("contact\n{\n    penalty     1e6;\n}", "")).unwrap();
-    assert!(none.system.contact.is_none());
+    assert!(none.system.contact().is_none());
 
     let e = case(&CASE.replace("penalty     1e6", "pennalty 1e6")).unwrap_err();
     assert!(
@@ -103,7 +103,7 @@ fn contact_dictionary_builds_a_contact_model_and_names_bad_entries() {
     ))
     .unwrap();
     assert_eq!(
-        line.system.contact.unwrap().params.formulation,
+        line.system.contact().unwrap().params.formulation,
         Formulation::GaussPointToSegment { gauss_points: 4 }
     );
     let e = case(&CASE.replace("penalty     1e6;", "penalty 1e6; gaussPoints 4;")).unwrap_err();
@@ -147,7 +147,7 @@ contact {{ penalty 1e4; }}
     );
     let m = case(&text).unwrap();
     let sys = &m.system;
-    sys.contact.as_ref().unwrap().points(sys, sys.state())
+    sys.contact().unwrap().points(sys, sys.state())
 }
 
 #[test]

@@ -13,8 +13,8 @@ fn cantilever_tf() -> BeamSystem {
 fn hook_force_equals_point_force() {
     let mut a = cantilever_tf();
     let tipn = tip(&a);
-    let nd = a.beams[0].nodes[tipn.node];
-    let mut c = a.conditions.clone();
+    let nd = a.beam(0).nodes[tipn.node];
+    let mut c = a.conditions().clone();
     c.point_forces.push(PointForce {
         node: nd,
         force: [0.0, -2.0, 0.5],
@@ -37,9 +37,9 @@ fn hook_force_equals_point_force() {
         assert!((pa[i] - pb[i]).abs() < 1e-12, "{pa:?} vs {pb:?}");
     }
     // The Hermite element of the last element ends at the tip.
-    let e = b.element_hermite(b.elements.len() - 1, b.state());
+    let e = b.element_hermite(b.elements().len() - 1, b.state());
     assert!((e.r(1.0)[1] - pb[1]).abs() < 1e-14);
-    assert_eq!(b.element_centreline_dofs(b.elements.len() - 1)[6], nd.pos);
+    assert_eq!(b.element_centreline_dofs(b.elements().len() - 1)[6], nd.pos);
 }
 
 #[test]
@@ -49,15 +49,15 @@ fn velocity_penalty_with_its_derivative_converges_and_damps() {
     let mut sys = cantilever_tf();
     let eps = 0.5;
     let mut st = sys.state().clone();
-    for nd in sys.beams[0].nodes.clone() {
-        let s = sys.x0[nd.pos];
+    for nd in sys.beam(0).nodes.clone() {
+        let s = sys.x0()[nd.pos];
         st.v[nd.pos + 1] = 0.1 * s * s;
         st.v[nd.tan + 1] = 0.2 * s;
     }
     sys.set_state(st);
-    let kbb: Vec<(usize, usize, f64)> = (0..sys.elements.len())
+    let kbb: Vec<(usize, usize, f64)> = (0..sys.elements().len())
         .flat_map(|e| {
-            let m = fbi::beam::centreline::mass_matrix(sys.elements[e].reference(), eps);
+            let m = fbi::beam::centreline::mass_matrix(sys.element(e).reference(), eps);
             let dofs = sys.element_centreline_dofs(e);
             (0..12).flat_map(move |i| (0..12).map(move |j| (dofs[i], dofs[j], m[(i, j)])))
         })
@@ -89,7 +89,7 @@ fn velocity_penalty_with_its_derivative_converges_and_damps() {
 #[test]
 fn repeated_coupled_step_from_a_saved_state_is_identical() {
     let mut sys = cantilever_tf();
-    let nd = sys.beams[0].nodes[6];
+    let nd = sys.beam(0).nodes[6];
     let saved = sys.state().clone();
     let mut hook = |_: &BeamSystem, _: &BeamState, ext: &mut External| ext.force[nd.pos + 2] = 1.0;
     sys.step_with(0.01, &mut hook).unwrap();

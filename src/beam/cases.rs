@@ -67,13 +67,13 @@ pub fn props(ea: f64, ei: f64, rho_a: f64) -> SectionProps {
 /// Clamps node `n` of beam `b`: position and rotation (SR) or position and
 /// tangent (TF). `clamp_tangent` additionally fixes the SR tangent DoFs.
 pub fn clamp(sys: &BeamSystem, node: NodeRef, clamp_tangent: bool) -> Vec<Prescribed> {
-    let nd = sys.beams[node.beam].nodes[node.node];
+    let nd = sys.beam(node.beam).nodes[node.node];
     let mut out = Vec::new();
     let zero = TimeFunction::constant(0.0);
     for c in 0..3 {
         out.push(Prescribed::Value {
             dof: nd.pos + c,
-            base: sys.x0[nd.pos + c],
+            base: sys.x0()[nd.pos + c],
             f: zero.clone(),
         });
     }
@@ -90,7 +90,7 @@ pub fn clamp(sys: &BeamSystem, node: NodeRef, clamp_tangent: bool) -> Vec<Prescr
                 for c in 0..3 {
                     out.push(Prescribed::Value {
                         dof: nd.tan + c,
-                        base: sys.x0[nd.tan + c],
+                        base: sys.x0()[nd.tan + c],
                         f: zero.clone(),
                     });
                 }
@@ -100,7 +100,7 @@ pub fn clamp(sys: &BeamSystem, node: NodeRef, clamp_tangent: bool) -> Vec<Prescr
             for c in 0..3 {
                 out.push(Prescribed::Value {
                     dof: nd.tan + c,
-                    base: sys.x0[nd.tan + c],
+                    base: sys.x0()[nd.tan + c],
                     f: zero.clone(),
                 });
             }
@@ -136,6 +136,6 @@ pub fn cantilever(
 pub fn tip(sys: &BeamSystem) -> NodeRef {
     NodeRef {
         beam: 0,
-        node: sys.beams[0].nodes.len() - 1,
+        node: sys.beam(0).nodes.len() - 1,
     }
 }

@@ -903,7 +903,7 @@ fn conditions(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&str, 
         for (k, d) in b.dirichlet.iter().enumerate() {
             let e = format!("{entry}.dirichlet[{k}]");
             let nr = nodes.resolve(&d.node, &e)?;
-            let nd = system.beams[nr.beam].nodes[nr.node];
+            let nd = system.beam(nr.beam).nodes[nr.node];
             let f = match &d.value {
                 Some(f) => f.build(&format!("{e}.value"))?,
                 None => TimeFunction::constant(0.0),
@@ -932,12 +932,12 @@ fn conditions(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&str, 
                     match kind {
                         'p' => cond.prescribed.push(Prescribed::Value {
                             dof: nd.pos + c,
-                            base: system.x0[nd.pos + c],
+                            base: system.x0()[nd.pos + c],
                             f: f.clone(),
                         }),
                         't' => cond.prescribed.push(Prescribed::Value {
                             dof: nd.tan + c,
-                            base: system.x0[nd.tan + c],
+                            base: system.x0()[nd.tan + c],
                             f: f.clone(),
                         }),
                         _ => match nd.rot {
@@ -969,7 +969,7 @@ fn conditions(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&str, 
                 } => {
                     let nr = nodes.resolve(node, &e)?;
                     cond.point_forces.push(PointForce {
-                        node: system.beams[nr.beam].nodes[nr.node],
+                        node: system.beam(nr.beam).nodes[nr.node],
                         force: *force,
                         f: func(function, &e)?,
                     });
@@ -981,7 +981,7 @@ fn conditions(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&str, 
                 } => {
                     let nr = nodes.resolve(node, &e)?;
                     cond.point_moments.push(PointMoment {
-                        node: system.beams[nr.beam].nodes[nr.node],
+                        node: system.beam(nr.beam).nodes[nr.node],
                         moment: *moment,
                         f: func(function, &e)?,
                     });
@@ -989,7 +989,7 @@ fn conditions(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&str, 
                 LoadConfig::LineLoad { q, function } => {
                     let elements = beam_ids
                         .iter()
-                        .flat_map(|&bi| system.beams[bi].elements.clone())
+                        .flat_map(|&bi| system.beam(bi).elements.clone())
                         .collect();
                     cond.line_loads.push(LineLoad {
                         elements,
@@ -1010,7 +1010,7 @@ fn conditions(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&str, 
         }
     }
     if cfg.gravity != [0.0; 3] {
-        for (bi, b) in system.beams.iter().enumerate() {
+        for (bi, b) in system.beams().iter().enumerate() {
             let _ = bi;
             let q = rot::scalef(cfg.gravity, b.props.rho_a);
             cond.line_loads.push(LineLoad {
@@ -1049,7 +1049,7 @@ fn contact_model(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&st
         }
         None => cfg.beams.keys().cloned().collect(),
     };
-    let nb = system.beams.len();
+    let nb = system.beams().len();
     let mut body = vec![None; nb];
     let mut radius = vec![0.0; nb];
     for (k, (name, b)) in cfg.beams.iter().enumerate() {
@@ -1104,11 +1104,12 @@ impl BeamModel {
         let (specs, mut joints, index) = read_beams(cfg)?;
         read_joints(cfg, &index, &mut joints)?;
         let mut system = BeamSystem::new(&specs, &joints)?;
-        system.gen_alpha = GenAlpha::new(rho_inf);
-        system.newton = newton_params(cfg);
+        system.set_gen_alpha(GenAlpha::new(rho_inf));
+        system.set_newton_params(newton_params(cfg));
         let cond = conditions(cfg, &system, &index, analysis)?;
         system.set_conditions(cond);
-        system.contact = contact_model(cfg, &system, &index)?;
+        let contact = contact_model(cfg, &system, &index)?;
+        system.set_contact(contact);
         let monitors = read_monitors(cfg, &index)?;
         Ok(BeamModel {
             system,
@@ -1128,8 +1129,9 @@ impl BeamModel {
                     MonitorQuantity::Position => s.node_position(m.node),
                     MonitorQuantity::Velocity => s.node_velocity(m.node),
                     MonitorQuantity::Displacement => {
-                        let d = s.beams[m.node.beam].nodes[m.node.node].pos;
-                        rot::sub(s.node_position(m.node), [s.x0[d], s.x0[d + 1], s.x0[d + 2]])
+                        let d = s.beam(m.node.beam).nodes[m.node.node].pos;
+                        let x0 = s.x0();
+                        rot::sub(s.node_position(m.node), [x0[d], x0[d + 1], x0[d + 2]])
                     }
                 };
                 (m.name.clone(), v)
@@ -1312,7 +1314,7 @@ mod tests {
         );
         // The polyline's elbow (node 2) starts segment 1 and shares DoFs with the end of segment 0.
         assert_eq!(m.monitors[0].node, NodeRef { beam: 2, node: 0 });
-        let (a, b) = (m.system.beams[1].nodes[2], m.system.beams[2].nodes[0]);
+        let (a, b) = (m.system.beam(1).nodes[2], m.system.beam(2).nodes[0]);
         assert_eq!(a.pos, b.pos);
         assert_eq!(a.rot, b.rot);
         assert_ne!(a.tan, b.tan);

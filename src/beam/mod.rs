@@ -12,7 +12,7 @@
 //! [`rotation`] are the dual-number and finite-rotation helpers the SR
 //! kernel is written with. [`contact`] is beam-to-beam point-to-point
 //! penalty contact (`contact { penalty ...; }` in beamProperties), part of
-//! [`BeamSystem::assemble`] when `BeamSystem::contact` is set;
+//! [`BeamSystem::assemble`] when [`BeamSystem::contact`] is set;
 //! [`linear_frame`] is an independent linear frame FE used as a
 //! small-amplitude reference.
 //!

@@ -354,18 +354,18 @@ pub struct Assembly {
 /// The beam model: topology, elements, conditions and the current state.
 #[derive(Clone, Debug)]
 pub struct BeamSystem {
-    pub beams: Vec<BeamInfo>,
-    pub elements: Vec<BeamElement>,
-    pub dof_kind: Vec<DofKind>,
-    pub conditions: Conditions,
-    pub newton: NewtonParams,
-    pub gen_alpha: GenAlpha,
+    beams: Vec<BeamInfo>,
+    elements: Vec<BeamElement>,
+    dof_kind: Vec<DofKind>,
+    conditions: Conditions,
+    newton: NewtonParams,
+    gen_alpha: GenAlpha,
     /// Reference values of the translational DoFs.
-    pub x0: Vec<f64>,
+    x0: Vec<f64>,
     /// Size of the model (max bounding box extent), the increment scale.
-    pub size: f64,
+    size: f64,
     /// Beam-to-beam contact (`None`: no contact search at all).
-    pub contact: Option<BeamContact>,
+    contact: Option<BeamContact>,
     state: BeamState,
     free: Vec<Option<usize>>,
     n_free: usize,
@@ -429,6 +429,63 @@ impl BeamSystem {
     pub fn set_conditions(&mut self, c: Conditions) {
         self.conditions = c;
         self.update_free();
+    }
+
+    /// The beams: names, sections, node DoFs and element ranges.
+    pub fn beams(&self) -> &[BeamInfo] {
+        &self.beams
+    }
+    /// Beam `b`.
+    pub fn beam(&self, b: usize) -> &BeamInfo {
+        &self.beams[b]
+    }
+    /// All elements of all beams, with their global DoFs.
+    pub fn elements(&self) -> &[BeamElement] {
+        &self.elements
+    }
+    /// Element `e`.
+    pub fn element(&self, e: usize) -> &BeamElement {
+        &self.elements[e]
+    }
+    /// What each global DoF is.
+    pub fn dof_kind(&self) -> &[DofKind] {
+        &self.dof_kind
+    }
+    /// Loads and prescribed motions.
+    pub fn conditions(&self) -> &Conditions {
+        &self.conditions
+    }
+    /// Newton's method settings.
+    pub fn newton_params(&self) -> NewtonParams {
+        self.newton
+    }
+    /// Replaces Newton's method settings.
+    pub fn set_newton_params(&mut self, p: NewtonParams) {
+        self.newton = p;
+    }
+    /// Generalized-alpha parameters of the time stepping.
+    pub fn gen_alpha(&self) -> GenAlpha {
+        self.gen_alpha
+    }
+    /// Replaces the generalized-alpha parameters.
+    pub fn set_gen_alpha(&mut self, ga: GenAlpha) {
+        self.gen_alpha = ga;
+    }
+    /// Reference values of the translational DoFs.
+    pub fn x0(&self) -> &[f64] {
+        &self.x0
+    }
+    /// Size of the model (max bounding box extent), the increment scale.
+    pub fn size(&self) -> f64 {
+        self.size
+    }
+    /// Beam-to-beam contact (`None`: no contact search at all).
+    pub fn contact(&self) -> Option<&BeamContact> {
+        self.contact.as_ref()
+    }
+    /// Replaces the beam-to-beam contact model (`None`: no contact search).
+    pub fn set_contact(&mut self, c: Option<BeamContact>) {
+        self.contact = c;
     }
 
     pub fn n_dofs(&self) -> usize {

@@ -278,7 +278,7 @@ output { writeInterval 5; }
         assert_eq!(c.output.write_interval, 5);
         assert!((c.radius("obstacle").unwrap() - 0.01).abs() < 1e-15);
         let m = c.model().unwrap();
-        assert_eq!(m.system.elements.len(), 4);
+        assert_eq!(m.system.elements().len(), 4);
         let plain =
             parse(&TEXT.replace("coupling { algorithm fluidToBeam; penalty 1e3; }", "")).unwrap();
         assert!(plain.coupling.is_none());

@@ -438,7 +438,7 @@ impl OneWayCoupling {
     fn force_weight(&self, beams: &BeamModel) -> f64 {
         match (self.config.beam_force_weighting, beams.analysis) {
             (BeamForceWeighting::GenAlpha, Analysis::Dynamic { .. }) => {
-                1.0 - beams.system.gen_alpha.alpha_f
+                1.0 - beams.system.gen_alpha().alpha_f
             }
             _ => 1.0,
         }

@@ -152,9 +152,9 @@ impl Coupler {
         params: CouplerParams,
     ) -> Result<Self, CouplingError> {
         for n in names {
-            if !system.beams.iter().any(|b| base_name(&b.name) == n) {
+            if !system.beams().iter().any(|b| base_name(&b.name) == n) {
                 let mut known: Vec<&str> =
-                    system.beams.iter().map(|b| base_name(&b.name)).collect();
+                    system.beams().iter().map(|b| base_name(&b.name)).collect();
                 known.dedup();
                 return Err(CouplingError::UnknownBeam {
                     name: n.clone(),
@@ -162,8 +162,8 @@ impl Coupler {
                 });
             }
         }
-        let mut element_vectors = Vec::with_capacity(system.elements.len());
-        for e in 0..system.elements.len() {
+        let mut element_vectors = Vec::with_capacity(system.elements().len());
+        for e in 0..system.elements().len() {
             let d = system.element_centreline_dofs(e);
             let ok = (0..4).all(|k| {
                 d[3 * k] % 3 == 0 && d[3 * k + 1] == d[3 * k] + 1 && d[3 * k + 2] == d[3 * k] + 2
@@ -177,7 +177,7 @@ impl Coupler {
             element_vectors.push(std::array::from_fn(|k| d[3 * k] / 3));
         }
         let beams = system
-            .beams
+            .beams()
             .iter()
             .filter(|b| names.is_empty() || names.iter().any(|n| n == base_name(&b.name)))
             .map(|b| {
@@ -203,7 +203,7 @@ impl Coupler {
             element_vectors,
             n_vectors: system.n_dofs().div_ceil(3),
             matrices: PenaltyMatrices::default(),
-            scale: system.size.max(f64::MIN_POSITIVE),
+            scale: system.size().max(f64::MIN_POSITIVE),
         })
     }
 
@@ -784,7 +784,7 @@ mod tests {
         let v_f = vec![u; mesh.n_points()];
         // Beam translating with u: positions move with u, tangents are fixed.
         let mut v = vec![0.0; sys.n_dofs()];
-        for nd in &sys.beams[0].nodes {
+        for nd in &sys.beam(0).nodes {
             v[nd.pos..nd.pos + 3].copy_from_slice(u.as_slice());
         }
         let vb = c.to_vectors(&v);

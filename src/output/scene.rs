@@ -42,13 +42,13 @@ pub fn write_beams_vtu(
     let mut displacement = Vec::new();
     let mut lines = Vec::new();
     let mut ids = Vec::new();
-    for (b, info) in system.beams.iter().enumerate() {
+    for (b, info) in system.beams().iter().enumerate() {
         let mut line = Vec::new();
         let n_el = info.elements.len();
         for (k, e) in info.elements.clone().enumerate() {
             let r = system.element_hermite(e, st);
             let v = system.element_hermite_velocity(e, st);
-            let r0 = *system.elements[e].reference();
+            let r0 = *system.element(e).reference();
             let last = if k + 1 == n_el { m } else { m - 1 };
             for j in 0..=last {
                 let eta = -1.0 + 2.0 * j as f64 / m as f64;

@@ -192,7 +192,7 @@ impl Run {
             beam_elements: scene
                 .beams
                 .as_ref()
-                .map_or(0, |b| b.model.system.elements.len()),
+                .map_or(0, |b| b.model.system.elements().len()),
             written: 0,
             interrupted: None,
             wall_seconds: 0.0,

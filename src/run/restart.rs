@@ -127,7 +127,7 @@ fn meta(scene: &Scene, step: u64, time: f64, delta_t: f64, fresh_solver: bool) -
             let s = &b.model.system;
             let st = s.state();
             BeamsSize {
-                names: s.beams.iter().map(|x| x.name.clone()).collect(),
+                names: s.beams().iter().map(|x| x.name.clone()).collect(),
                 dofs: st.x.len(),
                 rotations: st.rot.len(),
                 gauss_points: st.gp.len(),

@@ -153,7 +153,7 @@ pub fn build_beams(bc: &BeamCase) -> anyhow::Result<BeamScene> {
     let model = bc.model()?;
     let radii = model
         .system
-        .beams
+        .beams()
         .iter()
         .map(|b| bc.radius(&b.name).unwrap_or(0.0))
         .collect();

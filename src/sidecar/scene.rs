@@ -58,7 +58,7 @@ fn config_moves(props: &BeamProperties) -> bool {
 pub struct BeamScene {
     pub model: BeamModel,
     pub coupling: CouplingConfig,
-    /// Indices (into `model.system.elements`) of the coupled elements.
+    /// Indices (into `model.system.elements()`) of the coupled elements.
     pub coupled: Vec<usize>,
     /// False when nothing can move the beams: no beam solve, one
     /// segmentation for the whole run.
@@ -101,7 +101,7 @@ impl BeamScene {
                 });
             }
         }
-        for b in &sys.beams {
+        for b in sys.beams() {
             // Polyline segments are named `name[k]`.
             let base = b.name.split('[').next().unwrap_or(&b.name);
             if coupling.beams.is_empty() || coupling.beams.iter().any(|n| n == base) {
@@ -110,7 +110,7 @@ impl BeamScene {
         }
         let moving = config_moves(props) || coupling.algorithm == Algorithm::FluidToBeam;
         let radii = sys
-            .beams
+            .beams()
             .iter()
             .map(|b| bc.radius(&b.name).unwrap_or(0.0))
             .collect();

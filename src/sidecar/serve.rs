@@ -382,7 +382,7 @@ impl Sidecar {
             }
             None => (f64::NAN, [f64::NAN; 3]),
         };
-        let n_beams = self.scene.as_ref().map_or(0, |s| s.system().beams.len()) as f64;
+        let n_beams = self.scene.as_ref().map_or(0, |s| s.system().beams().len()) as f64;
         let (ke, se) = self.scene.as_ref().map_or((0.0, 0.0), |s| {
             let sys = s.system();
             (

@@ -76,10 +76,10 @@ pub fn lattice_cost(case: &Path, steps: usize) -> anyhow::Result<LatticeCost> {
     };
     let mut coupler = Coupler::new(&model.system, &[], 100.0, CouplerParams::default())?;
     coupler.update(&mesh, &bins, &model.system, model.system.state())?;
-    let n_beams = model.system.beams.len();
+    let n_beams = model.system.beams().len();
     let mut c = LatticeCost {
         cells: mesh.n_cells(),
-        beam_elements: model.system.elements.len(),
+        beam_elements: model.system.elements().len(),
         steps,
         dt,
         bins_ms,

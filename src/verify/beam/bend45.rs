@@ -68,7 +68,7 @@ pub fn bend45_study(n: usize) -> Result<BendRun, BeamError> {
     let c = Conditions {
         prescribed: clamp(&sys, NodeRef { beam: 0, node: 0 }, false),
         point_forces: vec![PointForce {
-            node: sys.beams[0].nodes[tipn.node],
+            node: sys.beam(0).nodes[tipn.node],
             force: [0.0, 0.0, 1.0],
             f: TimeFunction::ramp(1.0),
         }],

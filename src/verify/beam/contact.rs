@@ -121,20 +121,20 @@ pub fn contact_crossing_study(
     sys.set_conditions(Conditions {
         prescribed,
         point_forces: vec![PointForce {
-            node: sys.beams[0].nodes[n_a],
+            node: sys.beam(0).nodes[n_a],
             force: [0.0, 0.0, s.p],
             f: TimeFunction::ramp(1.0),
         }],
         ..Default::default()
     });
-    sys.contact = Some(crate::beam::contact::BeamContact::new(
+    sys.set_contact(Some(crate::beam::contact::BeamContact::new(
         &sys,
         crate::beam::contact::ContactParams::point_to_point(penalty),
         vec![Some(0), Some(1)],
         vec![s.radius; 2],
-    ));
+    )));
     let reps = sys.run_static(steps, 1.0)?;
-    let c = sys.contact.as_ref().expect("contact set above");
+    let c = sys.contact().expect("contact set above");
     let pts = c.points(&sys, sys.state());
     let (force, penetration, x_on_a) = pts
         .first()
@@ -191,10 +191,10 @@ pub fn linear_momentum(sys: &BeamSystem, st: &BeamState, beams: &[usize]) -> [f6
     let (xs, ws) = crate::quadrature::gauss_legendre(4);
     let mut p = [0.0; 3];
     for &b in beams {
-        let rho_a = sys.beams[b].props.rho_a;
-        for e in sys.beams[b].elements.clone() {
+        let rho_a = sys.beam(b).props.rho_a;
+        for e in sys.beam(b).elements.clone() {
             let v = sys.element_hermite_velocity(e, st);
-            let r = sys.elements[e].reference();
+            let r = sys.element(e).reference();
             for (xi, w) in xs.iter().zip(&ws) {
                 let m = v.r(*xi) * (rho_a * w * r.dr(*xi).norm());
                 for c in 0..3 {
@@ -234,21 +234,21 @@ pub fn contact_impact_study(
         ],
         &[],
     )?;
-    sys.contact = Some(crate::beam::contact::BeamContact::new(
+    sys.set_contact(Some(crate::beam::contact::BeamContact::new(
         &sys,
         crate::beam::contact::ContactParams::point_to_point(penalty),
         vec![Some(0), Some(1)],
         vec![radius; 2],
-    ));
+    )));
     {
-        let nodes = sys.beams[1].nodes.clone();
+        let nodes = sys.beam(1).nodes.clone();
         let st = sys.state_mut();
         for nd in nodes {
             st.v[nd.pos + 2] = -v0;
         }
     }
     sys.initialize_accelerations()?;
-    let contact = sys.contact.clone().expect("contact set above");
+    let contact = sys.contact().cloned().expect("contact set above");
     let energy = |sys: &BeamSystem| {
         let st = sys.state();
         sys.kinetic_energy(st) + sys.strain_energy(st) + contact.energy(sys, st)
@@ -340,7 +340,7 @@ pub fn contact_winkler_study(n: usize) -> Result<WinklerRun, BeamError> {
     let mut prescribed = Vec::new();
     for k in 0..=n {
         prescribed.extend(clamp(&sys, NodeRef { beam: 0, node: k }, false));
-        let nd = sys.beams[1].nodes[k];
+        let nd = sys.beam(1).nodes[k];
         // y everywhere; x only at midspan, so that B shortens freely (held
         // x DoFs would stretch it, and the membrane tension EA w'^2 / 2
         // stiffens it by ~2 % here).
@@ -348,7 +348,7 @@ pub fn contact_winkler_study(n: usize) -> Result<WinklerRun, BeamError> {
         for c in comps {
             prescribed.push(Prescribed::Value {
                 dof: nd.pos + c,
-                base: sys.x0[nd.pos + c],
+                base: sys.x0()[nd.pos + c],
                 f: TimeFunction::constant(0.0),
             });
         }
@@ -356,29 +356,25 @@ pub fn contact_winkler_study(n: usize) -> Result<WinklerRun, BeamError> {
     sys.set_conditions(Conditions {
         prescribed,
         point_forces: vec![PointForce {
-            node: sys.beams[1].nodes[n / 2],
+            node: sys.beam(1).nodes[n / 2],
             force: [0.0, 0.0, -pf],
             f: TimeFunction::ramp(1.0),
         }],
         line_loads: vec![LineLoad {
-            elements: sys.beams[1].elements.clone().collect(),
+            elements: sys.beam(1).elements.clone().collect(),
             q: [0.0, 0.0, -q],
             f: TimeFunction::ramp(1.0),
         }],
         ..Default::default()
     });
-    sys.contact = Some(crate::beam::contact::BeamContact::new(
+    sys.set_contact(Some(crate::beam::contact::BeamContact::new(
         &sys,
         crate::beam::contact::ContactParams::gauss_point_to_segment(eps, 5),
         vec![Some(0), Some(1)],
         vec![radius; 2],
-    ));
+    )));
     sys.run_static(2, 1.0)?;
-    let pts = sys
-        .contact
-        .as_ref()
-        .expect("set above")
-        .points(&sys, sys.state());
+    let pts = sys.contact().expect("set above").points(&sys, sys.state());
     let mid = sys.node_position(NodeRef {
         beam: 1,
         node: n / 2,

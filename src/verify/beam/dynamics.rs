@@ -153,9 +153,9 @@ pub fn rightangle_study_with(
 ) -> Result<RightAngleRun, BeamError> {
     let (mut sys, elbow, tipn) = rightangle_system(n, p)?;
     let pulse = TimeFunction::table(vec![(0.0, 0.0), (1.0, 50.0), (2.0, 0.0)]).expect("increasing times");
-    let mut c = sys.conditions.clone();
+    let mut c = sys.conditions().clone();
     c.point_forces.push(PointForce {
-        node: sys.beams[elbow.beam].nodes[elbow.node],
+        node: sys.beam(elbow.beam).nodes[elbow.node],
         force: [0.0, 0.0, 1.0],
         f: pulse,
     });
@@ -209,7 +209,7 @@ pub fn linearised_frequencies(sys: &BeamSystem) -> Result<Vec<f64>, BeamError> {
     };
     let k = dense(&sys.assemble(st, st.time, None, None)?.tangent);
     let kd = dense(&sys.assemble(st, st.time, Some((st, h)), None)?.tangent);
-    let m = (kd - &k) / sys.gen_alpha.c_acc(h);
+    let m = (kd - &k) / sys.gen_alpha().c_acc(h);
     generalized_frequencies(&k, &m).ok_or_else(|| {
         BeamError::LinearSolver("linearised mass matrix is not positive definite".into())
     })

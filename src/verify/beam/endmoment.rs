@@ -41,9 +41,9 @@ pub fn endmoment_study(
     let (l, ei) = (1.0, 1.0);
     let mut sys = cantilever(el, n, l, props(1e4, ei, 1.0))?;
     let tipn = tip(&sys);
-    let mut c = sys.conditions.clone();
+    let mut c = sys.conditions().clone();
     c.point_moments.push(PointMoment {
-        node: sys.beams[0].nodes[tipn.node],
+        node: sys.beam(0).nodes[tipn.node],
         moment: [0.0, 0.0, 2.0 * PI * ei / l],
         f: TimeFunction::ramp(1.0),
     });

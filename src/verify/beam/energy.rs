@@ -31,10 +31,12 @@ pub fn linear_vibration_study(el: ElementType, dt: f64, steps: usize) -> Result<
         rho_i: [2e-4, 1e-4, 1e-4],
     };
     let mut sys = cantilever(el, 8, 1.0, p)?;
-    sys.newton.residual_tol = 1e-13;
+    let mut np = sys.newton_params();
+    np.residual_tol = 1e-13;
+    sys.set_newton_params(np);
     let mut st = sys.state().clone();
-    for nd in sys.beams[0].nodes.clone() {
-        let s = sys.x0[nd.pos];
+    for nd in sys.beam(0).nodes.clone() {
+        let s = sys.x0()[nd.pos];
         st.v[nd.pos + 2] = 1e-6 * s * s;
         st.v[nd.tan + 2] = 1e-6 * 2.0 * s;
     }
@@ -71,7 +73,7 @@ pub fn swing_study(el: ElementType, dt: f64, t_end: f64) -> Result<f64, BeamErro
         triads: None,
     };
     let mut sys = BeamSystem::new(&[spec], &[])?;
-    let nd = sys.beams[0].nodes[0];
+    let nd = sys.beam(0).nodes[0];
     let zero = TimeFunction::constant(0.0);
     let mut prescribed: Vec<Prescribed> = (0..3)
         .map(|c| Prescribed::Value {

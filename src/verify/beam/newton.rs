@@ -32,19 +32,21 @@ pub fn convergence_order(res: &[f64], floor: f64) -> Option<f64> {
 pub fn newton_study(el: ElementType) -> Result<StepReport, BeamError> {
     let mut sys = cantilever(el, 8, 1.0, props(100.0, 1.0, 1.0))?;
     let tipn = tip(&sys);
-    let mut c = sys.conditions.clone();
+    let mut c = sys.conditions().clone();
     c.point_forces.push(PointForce {
-        node: sys.beams[0].nodes[tipn.node],
+        node: sys.beam(0).nodes[tipn.node],
         force: [0.0, -2.0, 1.0],
         f: TimeFunction::ramp(1.0),
     });
     sys.set_conditions(c);
     sys.run_static(4, 1.0)?;
-    sys.newton.residual_tol = 1e-15;
-    sys.newton.increment_tol = 0.0;
-    sys.newton.max_iterations = 12;
-    sys.newton.max_halvings = 0;
-    sys.newton.max_iterations = 6;
+    let mut np = sys.newton_params();
+    np.residual_tol = 1e-15;
+    np.increment_tol = 0.0;
+    np.max_iterations = 12;
+    np.max_halvings = 0;
+    np.max_iterations = 6;
+    sys.set_newton_params(np);
     let mut rep = StepReport::default();
     let mut hook = |_: &BeamSystem, _: &BeamState, _: &mut External| {};
     match sys.newton_history(1.05, &mut hook, &mut rep) {

@@ -40,9 +40,9 @@ pub struct TipForceRun {
 pub fn tipforce_study(el: ElementType, n: usize) -> Result<TipForceRun, BeamError> {
     let mut sys = cantilever(el, n, 1.0, props(1e7, 1.0, 1.0))?;
     let tipn = tip(&sys);
-    let mut c = sys.conditions.clone();
+    let mut c = sys.conditions().clone();
     c.point_forces.push(PointForce {
-        node: sys.beams[0].nodes[tipn.node],
+        node: sys.beam(0).nodes[tipn.node],
         force: [0.0, -1.0, 0.0],
         f: TimeFunction::ramp(1.0),
     });

@@ -49,7 +49,7 @@ pub fn lattice_geometry(
     let model = bc.model()?;
     let sys = &model.system;
     let rot = sys
-        .conditions
+        .conditions()
         .rigid
         .first()
         .context("lattice: no rigid rotation")?;
@@ -62,10 +62,10 @@ pub fn lattice_geometry(
         let angle = rot.omega.integral(0.0, t)?;
         let q = nalgebra::Rotation3::from_axis_angle(&axis, angle);
         let mut st = sys.state().clone();
-        for b in &sys.beams {
+        for b in sys.beams() {
             for nd in &b.nodes {
-                let p0 = Vector3::from_fn(|i, _| sys.x0[nd.pos + i]) - centre;
-                let t0 = Vector3::from_fn(|i, _| sys.x0[nd.tan + i]);
+                let p0 = Vector3::from_fn(|i, _| sys.x0()[nd.pos + i]) - centre;
+                let t0 = Vector3::from_fn(|i, _| sys.x0()[nd.tan + i]);
                 let (p, tt) = (q * p0 + centre, q * t0);
                 for i in 0..3 {
                     st.x[nd.pos + i] = p[i];

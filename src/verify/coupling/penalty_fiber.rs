@@ -67,7 +67,7 @@ pub fn fiber_sweep(
             ..base
         };
         let mut c = crate::run::build_coupling(&config, bs, fl.solver.mesh())?;
-        let rho_a = bs.model.system.beams[0].props.rho_a;
+        let rho_a = bs.model.system.beam(0).props.rho_a;
         let (dt, n) = (fl.control.delta_t, fl.control.n_steps());
         let mut p = FiberPoint {
             eps: e,
