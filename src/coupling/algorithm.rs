@@ -215,9 +215,10 @@ fn all_finite(v: &[Vector3<f64>]) -> bool {
     v.iter().all(|v| v.iter().all(|x| x.is_finite()))
 }
 
-/// The state a one-way coupling carries from step to step.
+/// One coupled time step by the case's algorithm (beamToFluid, fluidToBeam
+/// or twoWay), and the state it carries from step to step.
 #[derive(Clone, Debug)]
-pub struct OneWayCoupling {
+pub struct CouplingStepper {
     config: CouplingConfig,
     /// g^n = K_FF^n u^n - K_FB^n v_b^n on the fluid nodes (beamToFluid).
     fluid_old: Option<Vec<Vector3<f64>>>,
@@ -229,9 +230,9 @@ pub struct OneWayCoupling {
     coverage: Option<Vec<Coverage>>,
 }
 
-impl OneWayCoupling {
+impl CouplingStepper {
     pub fn new(config: CouplingConfig) -> Self {
-        OneWayCoupling {
+        CouplingStepper {
             config,
             fluid_old: None,
             beam_old: None,

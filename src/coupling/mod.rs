@@ -20,7 +20,7 @@ pub mod quasi_newton;
 pub mod search;
 pub mod segment;
 
-pub use algorithm::{advance_beams, CouplingStepReport, OneWayCoupling, StepError};
+pub use algorithm::{advance_beams, CouplingStepReport, CouplingStepper, StepError};
 pub use coupler::{
     coverage_warnings, Coupler, CouplerParams, CouplingError, Coverage, CoverageState,
     GeometryStats,

@@ -4,8 +4,8 @@
 //!
 //! - fluid: one fluid step;
 //! - beams: one step of the beams' own analysis (load step or time step);
-//! - coupled: one [`OneWayCoupling::step`](crate::coupling::OneWayCoupling::step);
-//! - prescribed flow: one [`OneWayCoupling::step_driven`](crate::coupling::OneWayCoupling::step_driven)
+//! - coupled: one [`CouplingStepper::step`](crate::coupling::CouplingStepper::step);
+//! - prescribed flow: one [`CouplingStepper::step_driven`](crate::coupling::CouplingStepper::step_driven)
 //!   (the velocity field is evaluated, not solved).
 //!
 //! Every step appends a row to `monitor.csv` (time, iterations, the

@@ -19,7 +19,7 @@ use crate::beam::config::{Analysis, BeamModel};
 use crate::case::beams::{BeamCase, BeamOutputConfig, FluidKind};
 use crate::case::{read_beam_case, read_fluid_bcs, read_theta, Control, Transport};
 use crate::coupling::config::CouplingConfig;
-use crate::coupling::{Coupler, CouplerParams, OneWayCoupling, ProjectParams};
+use crate::coupling::{Coupler, CouplerParams, CouplingStepper, ProjectParams};
 use crate::fluid::{FluidParams, FluidSolver};
 use crate::mesh::locate::CellBins;
 use crate::mesh::HexMesh;
@@ -60,7 +60,7 @@ pub struct BeamScene {
 pub struct CouplingScene {
     pub coupler: Coupler,
     pub bins: CellBins,
-    pub algorithm: OneWayCoupling,
+    pub algorithm: CouplingStepper,
 }
 
 /// Everything a run advances.
@@ -185,7 +185,7 @@ pub fn build_coupling(
     Ok(CouplingScene {
         coupler,
         bins,
-        algorithm: OneWayCoupling::new(config.clone()),
+        algorithm: CouplingStepper::new(config.clone()),
     })
 }
 

@@ -162,7 +162,7 @@ pub fn fourc_reference() -> anyhow::Result<FourCResult> {
     let config = bc.coupling.clone().context("coupling")?;
     let bins = CellBins::new(&mesh)?;
     let mut coupler = Coupler::new(&beams.system, &[], config.penalty, CouplerParams::default())?;
-    let mut alg = crate::coupling::algorithm::OneWayCoupling::new(config);
+    let mut alg = crate::coupling::algorithm::CouplingStepper::new(config);
     let mut residuals = Vec::new();
     let mut violation = 0.0;
     for _ in 0..2 {
