@@ -243,7 +243,7 @@ impl TimeFunction {
     }
 
     /// t / t_end, not clamped (see [`TimeFunction::Proportional`]).
-    pub fn ramp(t_end: f64) -> Self {
+    pub fn proportional(t_end: f64) -> Self {
         TimeFunction::Proportional { end: t_end }
     }
 
@@ -624,7 +624,7 @@ mod tests {
 
     #[test]
     fn the_static_load_ramp_is_not_clamped() {
-        let f = TimeFunction::ramp(2.0);
+        let f = TimeFunction::proportional(2.0);
         assert_eq!(f.eval(1.0).unwrap(), 0.5);
         assert_eq!(f.eval(3.0).unwrap(), 1.5);
         assert_eq!(f.eval(-2.0).unwrap(), -1.0);

@@ -884,7 +884,7 @@ fn newton_params(cfg: &BeamProperties) -> NewtonParams {
 /// analysis, 1 in a dynamic one.
 fn default_load_factor(analysis: Analysis) -> TimeFunction {
     match analysis {
-        Analysis::Static { end_time, .. } => TimeFunction::ramp(end_time),
+        Analysis::Static { end_time, .. } => TimeFunction::proportional(end_time),
         Analysis::Dynamic { .. } => TimeFunction::constant(1.0),
     }
 }

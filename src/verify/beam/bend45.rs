@@ -70,7 +70,7 @@ pub fn bend45_study(n: usize) -> Result<BendRun, BeamError> {
         point_forces: vec![PointForce {
             node: sys.beam(0).nodes[tipn.node],
             force: [0.0, 0.0, 1.0],
-            f: TimeFunction::ramp(1.0),
+            f: TimeFunction::proportional(1.0),
         }],
         ..Default::default()
     };

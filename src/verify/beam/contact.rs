@@ -123,7 +123,7 @@ pub fn contact_crossing_study(
         point_forces: vec![PointForce {
             node: sys.beam(0).nodes[n_a],
             force: [0.0, 0.0, s.p],
-            f: TimeFunction::ramp(1.0),
+            f: TimeFunction::proportional(1.0),
         }],
         ..Default::default()
     });
@@ -358,12 +358,12 @@ pub fn contact_winkler_study(n: usize) -> Result<WinklerRun, BeamError> {
         point_forces: vec![PointForce {
             node: sys.beam(1).nodes[n / 2],
             force: [0.0, 0.0, -pf],
-            f: TimeFunction::ramp(1.0),
+            f: TimeFunction::proportional(1.0),
         }],
         line_loads: vec![LineLoad {
             elements: sys.beam(1).elements.clone().collect(),
             q: [0.0, 0.0, -q],
-            f: TimeFunction::ramp(1.0),
+            f: TimeFunction::proportional(1.0),
         }],
         ..Default::default()
     });

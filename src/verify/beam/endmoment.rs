@@ -45,7 +45,7 @@ pub fn endmoment_study(
     c.point_moments.push(PointMoment {
         node: sys.beam(0).nodes[tipn.node],
         moment: [0.0, 0.0, 2.0 * PI * ei / l],
-        f: TimeFunction::ramp(1.0),
+        f: TimeFunction::proportional(1.0),
     });
     sys.set_conditions(c);
     let mut run = EndMomentRun {

@@ -36,7 +36,7 @@ pub fn newton_study(el: ElementType) -> Result<StepReport, BeamError> {
     c.point_forces.push(PointForce {
         node: sys.beam(0).nodes[tipn.node],
         force: [0.0, -2.0, 1.0],
-        f: TimeFunction::ramp(1.0),
+        f: TimeFunction::proportional(1.0),
     });
     sys.set_conditions(c);
     sys.run_static(4, 1.0)?;

@@ -44,7 +44,7 @@ pub fn tipforce_study(el: ElementType, n: usize) -> Result<TipForceRun, BeamErro
     c.point_forces.push(PointForce {
         node: sys.beam(0).nodes[tipn.node],
         force: [0.0, -1.0, 0.0],
-        f: TimeFunction::ramp(1.0),
+        f: TimeFunction::proportional(1.0),
     });
     sys.set_conditions(c);
     let mut run = TipForceRun {
