@@ -24,7 +24,7 @@ out="$here/reference/level-$level"
 rm -rf "$run"
 mkdir -p "$run" "$out"
 cp -r "$here/0" "$here/constant" "$here/system" "$run/"
-sed -i "s/^level [0-9]*;/level $level;/; s/^levelNear [0-9]*;/levelNear $(( level > 2 ? level - 2 : 1 ));/" "$run/system/snappyHexMeshDict"
+sed -i "s/^level [0-9]*;/level $level;/" "$run/system/snappyHexMeshDict"
 cd "$run"
 step() { local name=$1; shift; local t0; t0=$(date +%s.%N); "$@" > "log.$name" 2>&1 || { echo "make-reference.sh: $name failed, see $run/log.$name" >&2; tail -20 "log.$name" >&2; exit 1; }; echo "$name $(echo "$(date +%s.%N) - $t0" | bc) s" >> times.txt; }
 : > times.txt
@@ -45,11 +45,12 @@ else
     step pimpleFoam pimpleFoam
 fi
 last="$(ls -d postProcessing/lines/*/ | sort -g -t/ -k3 | tail -n 1)"
-# A sample point on a processor boundary is written once per processor:
-# keep the first line of each coordinate.
-for f in "$last"/*.xy; do awk '!seen[$1]++' "$f" > "$out/$(basename "$f")"; done
+# A sample point on a processor boundary is written once per processor
+# (its coordinate may differ in the 10th digit): keep the first line of
+# each coordinate rounded to 1e-6.
+for f in "$last"/*.xy; do awk '{ k = sprintf("%.6f", $1) } !seen[k]++' "$f" > "$out/$(basename "$f")"; done
 {
-    echo "level $level: surface cells h = 1/32 / 2^$level, refinement box at level $(( level > 2 ? level - 2 : 1 ))"
+    echo "level $level: cells near the cylinder h = 1/32 / 2^$level, within 0.06 at levelNear $(sed -n 's/^levelNear \([0-9]*\);/\1/p' system/snappyHexMeshDict)"
     grep -E '^ *(cells|points|faces):' log.checkMesh | sed 's/^ */mesh /'
     grep -E 'Mesh OK|Failed [0-9]+ mesh checks' log.checkMesh | head -n 1
     echo "sampled at t = $(basename "$last")"
