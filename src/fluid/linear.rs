@@ -575,24 +575,12 @@ impl BlockFgmres {
                 &params,
             );
         }
-        if result.is_err() {
+        // A failed block solve falls back to ILU(0)-GMRES (whose errors
+        // are the ones reported).
+        let Ok(st) = result else {
             self.fallback = true;
             return self.solve_ilu(m, b, x, tol, iterations + self.max_iter);
-        }
-        let st = result.map_err(|e| match e {
-            LinalgError::NotConverged {
-                iterations,
-                rtol,
-                reached,
-                ..
-            } => LinearError::GmresNotConverged {
-                iterations,
-                rtol,
-                reached,
-            },
-            LinalgError::NonFinite { iterations, .. } => LinearError::GmresNonFinite { iterations },
-            e => LinearError::Block(e),
-        })?;
+        };
         // Iterations per decade (loose and tight solves compare) decide
         // when the kept preconditioner is refreshed.
         let decades = (-st.relative_residual.max(1e-300).log10()).max(1.0);
