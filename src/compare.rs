@@ -232,6 +232,26 @@ pub fn sample_cell_field(
     Ok(Sampler::new(mesh, &bins, points).eval(mesh, &nodal))
 }
 
+/// The last fluid dataset of the native run of `case`
+/// (`CASE/fbi/native/run.pvd`): its time and the velocity at `points` by
+/// its Q1 interpolation (None outside the mesh).
+pub fn native_velocity_at(
+    case: &Path,
+    points: &[Vector3<f64>],
+) -> anyhow::Result<(f64, Vec<Option<[f64; 3]>>)> {
+    let series = NativeSeries::read(case)?;
+    let (time, file) = series
+        .entries
+        .last()
+        .context("native run: no fluid datasets")?;
+    let u = series.velocity(file)?;
+    let bins = CellBins::new(&series.mesh)?;
+    Ok((
+        *time,
+        Sampler::new(&series.mesh, &bins, points).eval(&series.mesh, &u),
+    ))
+}
+
 /// The native results: the hex mesh of the first fluid VTU and (time, file)
 /// of every fluid dataset (PVD part 0).
 struct NativeSeries {

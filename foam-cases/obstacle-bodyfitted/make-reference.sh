@@ -24,7 +24,8 @@ out="$here/reference/level-$level"
 rm -rf "$run"
 mkdir -p "$run" "$out"
 cp -r "$here/0" "$here/constant" "$here/system" "$run/"
-sed -i "s/^level [0-9]*;/level $level;/" "$run/system/snappyHexMeshDict"
+band=$(( level < 4 ? level : 4 ))
+sed -i -e "s/^level [0-9]*;/level $level;/" -e "s/^levelBand [0-9]*;/levelBand $band;/" "$run/system/snappyHexMeshDict"
 cd "$run"
 step() { local name=$1; shift; local t0; t0=$(date +%s.%N); "$@" > "log.$name" 2>&1 || { echo "make-reference.sh: $name failed, see $run/log.$name" >&2; tail -20 "log.$name" >&2; exit 1; }; echo "$name $(echo "$(date +%s.%N) - $t0" | bc) s" >> times.txt; }
 : > times.txt
@@ -50,7 +51,7 @@ last="$(ls -d postProcessing/lines/*/ | sort -g -t/ -k3 | tail -n 1)"
 # each coordinate rounded to 1e-6.
 for f in "$last"/*.xy; do awk '{ k = sprintf("%.6f", $1) } !seen[k]++' "$f" > "$out/$(basename "$f")"; done
 {
-    echo "level $level: cells near the cylinder h = 1/32 / 2^$level, within 0.06 at levelNear $(sed -n 's/^levelNear \([0-9]*\);/\1/p' system/snappyHexMeshDict)"
+    echo "level $level: cells within 0.01 of the cylinder h = 1/32 / 2^$level, within 0.02 at levelBand $band, within 0.06 at levelNear $(sed -n 's/^levelNear \([0-9]*\);/\1/p' system/snappyHexMeshDict)"
     grep -E '^ *(cells|points|faces):' log.checkMesh | sed 's/^ */mesh /'
     grep -E 'Mesh OK|Failed [0-9]+ mesh checks' log.checkMesh | head -n 1
     echo "sampled at t = $(basename "$last")"

@@ -51,6 +51,11 @@ pub fn tasks() -> Vec<Task> {
             run: scenes::obstacle_convergence,
         },
         Task {
+            name: "obstacle-front",
+            about: "obstacle t = 0.5: rms/max u_x error on four lines against the body-fitted reference vs wall time, CPU time, memory; native, OpenFOAM path, porosity stand-in at h = 1/8, 1/16, 1/32 (FBI_BENCH_FRONT_N/DT/PATHS); CSV + JSON + SVG",
+            run: scenes::obstacle_front,
+        },
+        Task {
             name: "mesh-channel96",
             about: "build, write, read the paper's 96x32x32 channel mesh; vs blockMesh",
             run: mesh::channel96,

@@ -210,6 +210,15 @@ impl FoamEnv {
         ["-lib".into(), format!("(\"{}\")", self.adapter.display())]
     }
 
+    /// `program` (an OpenFOAM solver or utility) with OpenFOAM's environment
+    /// and the adapter's directory on the library path; the caller adds the
+    /// arguments and runs it.
+    pub fn command(&self, program: &str) -> Command {
+        let mut c = Command::new(program);
+        self.apply(&mut c);
+        c
+    }
+
     /// Runs an OpenFOAM utility on the case, output in `log.<utility>`.
     pub fn run_utility(
         &self,

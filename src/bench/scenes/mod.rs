@@ -1,15 +1,19 @@
 //! Scene benchmarks, one per file: `fbi bench coupling-cost`
 //! ([`coupling_cost()`]), `fbi bench obstacle-convergence`
-//! ([`obstacle_convergence()`]) and `fbi bench step-cost` ([`step_cost`]);
+//! ([`obstacle_convergence()`]), `fbi bench obstacle-front`
+//! ([`obstacle_front()`]: run time against error, judged against the
+//! body-fitted reference) and `fbi bench step-cost` ([`step_cost`]);
 //! [`openfoam`] and [`process`] run and measure the OpenFOAM child
 //! processes the last two compare against.
 
 mod coupling_cost;
 mod obstacle_convergence;
+pub mod obstacle_front;
 pub mod openfoam;
 pub mod process;
 pub mod step_cost;
 
 pub use coupling_cost::*;
 pub use obstacle_convergence::*;
+pub use obstacle_front::obstacle_front;
 pub use step_cost::bench_step_cost;

@@ -48,6 +48,9 @@ pub struct ProcessPeak {
 pub struct ChildRun {
     pub command: String,
     pub wall_seconds: f64,
+    /// User + system CPU time of the child and of the descendants it
+    /// waited for (`wait4`'s rusage), s.
+    pub cpu_seconds: f64,
     /// Exit code; None when a signal ended it.
     pub exit_code: Option<i32>,
     /// Every process of the tree seen while sampling, by pid.
@@ -135,6 +138,7 @@ pub fn run_child(cmd: &mut Command, log: &Path) -> anyhow::Result<ChildRun> {
     Ok(ChildRun {
         command,
         wall_seconds: wall.elapsed().as_secs_f64(),
+        cpu_seconds: seconds(usage.ru_utime) + seconds(usage.ru_stime),
         exit_code: libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status)),
         peak_sum_bytes: processes.iter().map(|p| p.peak_bytes).sum(),
         processes,
@@ -145,6 +149,10 @@ pub fn run_child(cmd: &mut Command, log: &Path) -> anyhow::Result<ChildRun> {
         stdout,
         stderr,
     })
+}
+
+fn seconds(t: libc::timeval) -> f64 {
+    t.tv_sec as f64 + 1e-6 * t.tv_usec as f64
 }
 
 /// `pid` and its descendants now alive.
@@ -215,5 +223,10 @@ mod tests {
         // sample, one at its exit, a few pages apart).
         assert!(big <= r.maxrss_bytes + (4 << 20), "{r:?}");
         assert!(r.peak_sum_bytes > big && r.peak_concurrent_rss_bytes >= 64 << 20);
+        // Making 64 MB of 'a' through a pipe takes CPU; the sleep does not.
+        assert!(
+            r.cpu_seconds > 0.0 && r.cpu_seconds < r.wall_seconds * 2.0 + 0.1,
+            "{r:?}"
+        );
     }
 }
