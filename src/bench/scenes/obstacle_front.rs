@@ -34,7 +34,9 @@
 //! Sizes: `FBI_BENCH_FRONT_N` (default `8,16,32`), time steps
 //! `FBI_BENCH_FRONT_DT` (default `1e-3,1e-2`), paths
 //! `FBI_BENCH_FRONT_PATHS` (default `native,openfoam,porosity`),
-//! reference level `FBI_BENCH_FRONT_LEVEL` (default the finest stored).
+//! MPI ranks of the OpenFOAM paths `FBI_BENCH_FRONT_NP` (default `1,2`:
+//! the native path uses both cores, so the others may too), reference
+//! level `FBI_BENCH_FRONT_LEVEL` (default the finest stored).
 //! Output (`$FBI_BENCH_DIR/obstacle-front`): `obstacle-front.csv`,
 //! `obstacle-front.json` (the report), `obstacle-front.svg`.
 
@@ -46,7 +48,7 @@ use anyhow::Context;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use super::openfoam::{openfoam_unavailable, run_openfoam_child};
+use super::openfoam::openfoam_unavailable;
 use super::process::{run_child, tail, ChildRun};
 use crate::beam::config::GeometryConfig;
 use crate::bench::{bench_dir, load_average};
@@ -210,6 +212,9 @@ pub struct Variant {
     /// Cells across the channel (3n x n x n, h = 1/n).
     pub n: usize,
     pub dt: f64,
+    /// MPI ranks of the OpenFOAM paths (the native path always uses the
+    /// rayon pool, both cores here).
+    pub np: usize,
 }
 
 /// The error of one run on one line.
@@ -273,7 +278,7 @@ fn front_copy(src: &Path, v: &Variant) -> anyhow::Result<PathBuf> {
         .to_string();
     let n = v.n;
     let to = format!("nx {};  ny {n};  nz {n};  beamElements {n};", 3 * n);
-    let tag = format!("front-{}-{n}-{:e}", v.path.name(), v.dt);
+    let tag = format!("front-{}-{n}-{:e}-np{}", v.path.name(), v.dt, v.np);
     // The beams step with the fluid: their `analysis { ... dt X; }` too.
     let beams = std::fs::read_to_string(src.join("constant/beamProperties"))?;
     let analysis = beams
@@ -441,6 +446,18 @@ fn write_porosity(case: &Path, n: usize) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `np` slabs along the channel (`method simple`, as `fbi run --np` makes them).
+fn write_decomposition(case: &Path, np: usize) -> anyhow::Result<()> {
+    std::fs::write(
+        case.join("system/decomposeParDict"),
+        format!(
+            "FoamFile {{ version 2.0; format ascii; class dictionary; object decomposeParDict; }}\n\
+             numberOfSubdomains {np};\nmethod simple;\ncoeffs {{ n ({np} 1 1); }}\n"
+        ),
+    )?;
+    Ok(())
+}
+
 /// Runs OpenFOAM's `program` on `case` as a measured child.
 fn foam_child(env: &FoamEnv, case: &Path, program: &str) -> anyhow::Result<ChildRun> {
     let mut c = env.command(program);
@@ -490,11 +507,32 @@ pub fn run_variant(
             add_line_sampling(&case)?;
             cost.add(&foam_child(&env, &case, "blockMesh")?)?;
             if v.path == FrontPath::Openfoam {
-                cost.add(&run_openfoam_child(fbi, &case, None)?)?;
+                let mut c = Command::new(fbi);
+                c.arg("run")
+                    .arg(&case)
+                    .args(["--fluid", "openfoam", "--np", &v.np.to_string()]);
+                cost.add(&run_child(&mut c, &case.join("log.fbi"))?)?;
             } else {
                 write_porosity(&case, v.n)?;
                 cost.add(&foam_child(&env, &case, "topoSet")?)?;
-                cost.add(&foam_child(&env, &case, "pimpleFoam")?)?;
+                if v.np > 1 {
+                    write_decomposition(&case, v.np)?;
+                    cost.add(&foam_child(&env, &case, "decomposePar")?)?;
+                    let mut c = env.command("mpirun");
+                    c.args([
+                        "--allow-run-as-root",
+                        "--oversubscribe",
+                        "-np",
+                        &v.np.to_string(),
+                        "pimpleFoam",
+                        "-parallel",
+                        "-case",
+                    ])
+                    .arg(&case);
+                    cost.add(&run_child(&mut c, &case.join("log.pimpleFoam"))?)?;
+                } else {
+                    cost.add(&foam_child(&env, &case, "pimpleFoam")?)?;
+                }
             }
             let (time, lines) = openfoam_lines(&case)?;
             let errors = line_errors(reference, |k, s| lines[k].get(&key(s)).copied())?;
@@ -594,6 +632,13 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
                 })
         })
         .collect::<anyhow::Result<_>>()?;
+    let nps: Vec<usize> = list("FBI_BENCH_FRONT_NP", "1,2")
+        .split(',')
+        .map(|s| match s.trim().parse::<usize>() {
+            Ok(k) if k >= 1 => Ok(k),
+            _ => anyhow::bail!("FBI_BENCH_FRONT_NP: '{s}' is not a rank count >= 1"),
+        })
+        .collect::<anyhow::Result<_>>()?;
     let mut out = Vec::new();
     for &path in &paths {
         for &n in &ns {
@@ -602,7 +647,14 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
                 "FBI_BENCH_FRONT_N: {n} must be even (the beam on cell edges)"
             );
             for &dt in &dts {
-                out.push(Variant { path, n, dt });
+                let ranks: &[usize] = if path == FrontPath::Native {
+                    &[1]
+                } else {
+                    &nps
+                };
+                for &np in ranks {
+                    out.push(Variant { path, n, dt, np });
+                }
             }
         }
     }
@@ -633,22 +685,16 @@ pub fn obstacle_front() -> anyhow::Result<Report> {
     std::fs::create_dir_all(&dir)?;
     let mut runs = Vec::new();
     for (k, v) in variants.iter().enumerate() {
-        eprintln!(
-            "obstacle-front [{}/{}]: {} h = 1/{} dt = {} ...",
-            k + 1,
-            variants.len(),
+        let what = format!(
+            "{} h = 1/{} dt = {} np = {}",
             v.path.name(),
             v.n,
-            v.dt
+            v.dt,
+            v.np
         );
-        let r = run_variant(&fbi, &src, v, &reference).with_context(|| {
-            format!(
-                "obstacle-front: {} h = 1/{} dt = {}",
-                v.path.name(),
-                v.n,
-                v.dt
-            )
-        })?;
+        eprintln!("obstacle-front [{}/{}]: {what} ...", k + 1, variants.len());
+        let r = run_variant(&fbi, &src, v, &reference)
+            .with_context(|| format!("obstacle-front: {what}"))?;
         eprintln!(
             "    {:.1} s wall, {:.1} s CPU, {:.0} MB; rms u_x error {}",
             r.wall_seconds,
@@ -770,6 +816,7 @@ fn front_table(runs: &[FrontRun], level: u32) -> anyhow::Result<Table> {
         "path",
         "n",
         "dt",
+        "np",
         "wall_seconds",
         "cpu_seconds",
         "peak_memory_mb",
@@ -788,6 +835,7 @@ fn front_table(runs: &[FrontRun], level: u32) -> anyhow::Result<Table> {
             r.variant.path.name().into(),
             r.variant.n.into(),
             r.variant.dt.into(),
+            r.variant.np.into(),
             r.wall_seconds.into(),
             r.cpu_seconds.into(),
             (r.peak_memory_bytes as f64 / 1e6).into(),
