@@ -29,6 +29,10 @@
 //! ```
 //!
 //! Limits: viscous h^2 / (24 nu), advective h / (2|u|), small dt theta dt.
+//! With [`TauTime::WithoutDt`] sigma is 0 in tau (4C's `..._wo_dt`): the
+//! stabilisation, and so the discrete steady state, no longer depends on
+//! the time step (with dt in tau, a smaller dt weakens SUPG/PSPG, and the
+//! flow at the same time differs by more than the time error).
 //! The Jacobian is exact except for the dependence of tau on u.
 
 use crate::mesh::{hex8_shape, hex8_shape_deriv};
@@ -39,6 +43,18 @@ pub(crate) const GAUSS2: [f64; 2] = [-0.577_350_269_189_625_8, 0.577_350_269_189
 
 /// Linear-element constant m_k of the stabilisation parameters.
 pub const M_K: f64 = 1.0 / 3.0;
+
+/// Whether the time step enters the stabilisation parameter tau_M.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum TauTime {
+    /// sigma = 1/(theta dt) in tau_M (Franca-Barrenechea-Valentin-Frey-Wall
+    /// as 4C has it; the default).
+    #[default]
+    WithDt,
+    /// sigma = 0 in tau_M: tau from viscosity and convection only.
+    WithoutDt,
+}
 
 /// Everything the kernel needs besides nodal values.
 #[derive(Clone, Copy, Debug)]
@@ -51,6 +67,8 @@ pub(crate) struct KernelParams {
     pub supg: bool,
     pub pspg: bool,
     pub grad_div: bool,
+    /// Whether tau sees the reaction 1/(theta dt).
+    pub tau_time: TauTime,
     /// Full Newton linearisation (else Picard: convective velocity frozen).
     pub newton: bool,
     /// The convective term rho (u . grad) u (else unsteady Stokes: the
@@ -301,7 +319,7 @@ pub(crate) fn element_kernel_with(
     }
     let shape = N.with(|n| *n);
     let h = geo.h;
-    let sigma = if p.inv_dt > 0.0 {
+    let sigma = if p.inv_dt > 0.0 && p.tau_time == TauTime::WithDt {
         p.inv_dt / p.theta
     } else {
         0.0
@@ -462,6 +480,7 @@ mod tests {
             supg: true,
             pspg: true,
             grad_div: true,
+            tau_time: TauTime::WithDt,
             newton: true,
             convection: true,
         };
@@ -489,6 +508,42 @@ mod tests {
         }
     }
 
+    /// At a steady state (u = u_old, f = f_old) the residual of backward
+    /// Euler has no time term left: it depends on dt only through tau, so
+    /// with `withoutDt` it is the same at dt = 1 and dt = 1e-3, and with
+    /// `withDt` it is not.
+    #[test]
+    fn tau_without_dt_makes_the_steady_residual_independent_of_dt() {
+        let mut e = sample_element();
+        for l in 0..8 {
+            e.u_old[l] = [e.q[l][0], e.q[l][1], e.q[l][2]];
+        }
+        e.f_old = e.f;
+        let residual = |tau_time, inv_dt| {
+            let p = KernelParams {
+                rho: 1.0,
+                mu: 0.004,
+                theta: 1.0,
+                inv_dt,
+                supg: true,
+                pspg: true,
+                grad_div: true,
+                tau_time,
+                newton: true,
+                convection: true,
+            };
+            let mut r = [0.0; 32];
+            element_kernel(&p, &e, &mut r, None);
+            r
+        };
+        let diff = |a: [f64; 32], b: [f64; 32]| a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        let scale = residual(TauTime::WithDt, 1.0).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let without = diff(residual(TauTime::WithoutDt, 1.0), residual(TauTime::WithoutDt, 1e3));
+        let with = diff(residual(TauTime::WithDt, 1.0), residual(TauTime::WithDt, 1e3));
+        assert!(without <= 1e-13 * scale, "withoutDt: {without:e} of {scale:e}");
+        assert!(with > 1e-3 * scale, "withDt: {with:e} of {scale:e}");
+    }
+
     #[test]
     fn jacobian_exact_with_frozen_tau() {
         // Without SUPG/grad-div and with PSPG tau set by |u|... use a fluid
@@ -501,6 +556,7 @@ mod tests {
             supg: true,
             pspg: true,
             grad_div: false,
+            tau_time: TauTime::WithDt,
             newton: true,
             convection: true,
         };

@@ -5,6 +5,7 @@
 //! nativeFluid
 //! {
 //!     convection  off;    // unsteady Stokes: one linear solve per step
+//!     tau         withDt; // withDt | withoutDt: 1/(theta dt) in tau_M
 //!     blockPreconditioner // of the FGMRES solver of large systems
 //!     {
 //!         velocity        chebyshev;  // jacobi | chebyshev | ilu0 | amg
@@ -22,6 +23,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+use super::element::TauTime;
 use super::linear::BlockPreconditioner;
 use super::FluidParams;
 use crate::foam::FoamError;
@@ -35,6 +37,10 @@ pub struct NativeFluidSettings {
     /// per step ([`FluidParams::convection`]).
     #[serde(default = "yes")]
     pub convection: bool,
+    /// Whether 1/(theta dt) enters the stabilisation parameter tau_M
+    /// (`withDt`, the default, or `withoutDt`; [`TauTime`]).
+    #[serde(default)]
+    pub tau: TauTime,
     /// The block preconditioner of block-preconditioned FGMRES
     /// ([`FluidParams::block_preconditioner`]), the solver of systems above
     /// [`AUTO_DIRECT_MAX_UNKNOWNS`](super::linear::AUTO_DIRECT_MAX_UNKNOWNS)
@@ -51,6 +57,7 @@ impl Default for NativeFluidSettings {
     fn default() -> Self {
         NativeFluidSettings {
             convection: true,
+            tau: TauTime::WithDt,
             block_preconditioner: BlockPreconditioner::default(),
         }
     }
@@ -74,6 +81,7 @@ impl NativeFluidSettings {
     /// Applies the settings to solver parameters.
     pub fn apply(&self, params: &mut FluidParams) {
         params.convection = self.convection;
+        params.stabilisation.tau_time = self.tau;
         params.block_preconditioner = self.block_preconditioner;
     }
 }
@@ -152,5 +160,19 @@ mod tests {
             e.contains("fvSolution:3") && e.contains("at least 1"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn tau_reads_and_bad_values_list_the_allowed_ones() {
+        let d = case_with("nativeFluid\n{\n    tau withoutDt;\n}\n");
+        let s = NativeFluidSettings::read(d.path()).unwrap();
+        assert_eq!(s.tau, TauTime::WithoutDt);
+        let mut p = FluidParams::default();
+        s.apply(&mut p);
+        assert_eq!(p.stabilisation.tau_time, TauTime::WithoutDt);
+        assert_eq!(NativeFluidSettings::default().tau, TauTime::WithDt);
+        let d = case_with("nativeFluid\n{\n    tau withoutdt;\n}\n");
+        let e = NativeFluidSettings::read(d.path()).unwrap_err().to_string();
+        assert!(e.contains("fvSolution:3") && e.contains("withoutDt"), "{e}");
     }
 }

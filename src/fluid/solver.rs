@@ -30,7 +30,7 @@ use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::bc::FluidBcs;
-use super::element::{element_kernel_with, gauss_points, ElementData, Geometry, KernelParams};
+use super::element::{element_kernel_with, gauss_points, ElementData, Geometry, KernelParams, TauTime};
 use super::linear::{BlockPreconditioner, LinearSolver, LinearSolverKind, LinearStats};
 use super::sparse::{Pattern, SharedMut, NDOF};
 use super::FluidError;
@@ -75,6 +75,8 @@ pub struct Stabilisation {
     pub pspg: bool,
     /// Grad-div (least-squares incompressibility) term.
     pub grad_div: bool,
+    /// Whether the time step enters tau_M.
+    pub tau_time: TauTime,
 }
 
 impl Default for Stabilisation {
@@ -83,6 +85,7 @@ impl Default for Stabilisation {
             supg: true,
             pspg: true,
             grad_div: true,
+            tau_time: TauTime::WithDt,
         }
     }
 }
@@ -938,6 +941,7 @@ impl FluidSolver {
             supg: s.supg,
             pspg: s.pspg,
             grad_div: s.grad_div,
+            tau_time: s.tau_time,
             newton: true,
             convection: self.params.convection,
         }

@@ -34,6 +34,8 @@
 //! Sizes: `FBI_BENCH_FRONT_N` (default `8,16,32`), time steps
 //! `FBI_BENCH_FRONT_DT` (default `1e-3,1e-2`), paths
 //! `FBI_BENCH_FRONT_PATHS` (default `native,openfoam,porosity`),
+//! the native stabilisation `FBI_BENCH_FRONT_TAU` (default
+//! `withDt,withoutDt`: tau_M with and without 1/(theta dt)),
 //! MPI ranks of the OpenFOAM paths `FBI_BENCH_FRONT_NP` (default `1,2`:
 //! the native path uses both cores, so the others may too), reference
 //! level `FBI_BENCH_FRONT_LEVEL` (default the finest stored).
@@ -46,7 +48,7 @@ use std::process::Command;
 
 use anyhow::Context;
 use nalgebra::Vector3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::openfoam::openfoam_unavailable;
 use super::process::{run_child, tail, ChildRun};
@@ -185,7 +187,7 @@ fn read_xy(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
 }
 
 /// Which solver a run uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FrontPath {
     Native,
@@ -206,7 +208,7 @@ impl FrontPath {
 }
 
 /// One run of the front: a path, a mesh, a time step.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct Variant {
     pub path: FrontPath,
     /// Cells across the channel (3n x n x n, h = 1/n).
@@ -215,12 +217,41 @@ pub struct Variant {
     /// MPI ranks of the OpenFOAM paths (the native path always uses the
     /// rayon pool, both cores here).
     pub np: usize,
+    /// Native only: the stabilisation's tau without the time step
+    /// (`nativeFluid { tau withoutDt; }`).
+    pub tau_without_dt: bool,
+}
+
+impl Variant {
+    /// The same run (time steps compared to 1e-12 relative).
+    fn same(&self, o: &Variant) -> bool {
+        self.path == o.path
+            && self.n == o.n
+            && self.np == o.np
+            && self.tau_without_dt == o.tau_without_dt
+            && (self.dt - o.dt).abs() <= 1e-12 * self.dt
+    }
+
+    fn describe(&self) -> String {
+        let tau = if self.tau_without_dt {
+            " tau withoutDt"
+        } else {
+            ""
+        };
+        format!(
+            "{} h = 1/{} dt = {} np = {}{tau}",
+            self.path.name(),
+            self.n,
+            self.dt,
+            self.np
+        )
+    }
 }
 
 /// The error of one run on one line.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LineError {
-    pub line: &'static str,
+    pub line: String,
     pub rms: f64,
     pub max: f64,
     /// Reference points compared (the rest the run did not sample).
@@ -228,7 +259,7 @@ pub struct LineError {
 }
 
 /// One measured run.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FrontRun {
     #[serde(flatten)]
     pub variant: Variant,
@@ -239,6 +270,24 @@ pub struct FrontRun {
     /// The time of the sampled fields.
     pub time: f64,
     pub errors: Vec<LineError>,
+    /// When it ran (UTC) and the 1-minute load average just before.
+    pub measured: String,
+    pub load_average: Option<f64>,
+}
+
+/// The runs of an earlier `obstacle-front.json` (none when it is absent).
+fn earlier_runs(path: &Path) -> anyhow::Result<Vec<FrontRun>> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(Vec::new());
+    };
+    let report: serde_json::Value = serde_json::from_str(text.trim())
+        .with_context(|| format!("{}: not a report", path.display()))?;
+    let runs = report
+        .get("detail")
+        .and_then(|d| d.get("runs"))
+        .cloned()
+        .unwrap_or_default();
+    serde_json::from_value(runs).with_context(|| format!("{}: detail.runs", path.display()))
 }
 
 /// What the child commands of a run cost together: times add up, the peak
@@ -278,7 +327,13 @@ fn front_copy(src: &Path, v: &Variant) -> anyhow::Result<PathBuf> {
         .to_string();
     let n = v.n;
     let to = format!("nx {};  ny {n};  nz {n};  beamElements {n};", 3 * n);
-    let tag = format!("front-{}-{n}-{:e}-np{}", v.path.name(), v.dt, v.np);
+    let tag = format!(
+        "front-{}-{n}-{:e}-np{}-{}",
+        v.path.name(),
+        v.dt,
+        v.np,
+        v.tau_without_dt
+    );
     // The beams step with the fluid: their `analysis { ... dt X; }` too.
     let beams = std::fs::read_to_string(src.join("constant/beamProperties"))?;
     let analysis = beams
@@ -310,6 +365,12 @@ fn front_copy(src: &Path, v: &Variant) -> anyhow::Result<PathBuf> {
             ("writeInterval", END_TIME.to_string()),
         ],
     )?;
+    if v.tau_without_dt {
+        let file = case.join("system/fvSolution");
+        let mut text = std::fs::read_to_string(&file)?;
+        text.push_str("\nnativeFluid\n{\n    tau withoutDt;\n}\n");
+        std::fs::write(&file, text)?;
+    }
     Ok(case)
 }
 
@@ -381,7 +442,7 @@ fn line_errors(
                 r.samples.len()
             );
             Ok(LineError {
-                line: r.line.name,
+                line: r.line.name.to_string(),
                 rms: (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt(),
                 max: d.iter().copied().fold(0.0, f64::max),
                 points: d.len(),
@@ -472,6 +533,8 @@ pub fn run_variant(
     v: &Variant,
     reference: &[ReferenceLine],
 ) -> anyhow::Result<FrontRun> {
+    let load_average = load_average();
+    let measured = utc_now();
     let case = front_copy(src, v)?;
     let mut cost = Cost::default();
     let (time, errors) = match v.path {
@@ -554,7 +617,14 @@ pub fn run_variant(
         peak_memory_bytes: cost.peak,
         time,
         errors,
+        measured,
+        load_average,
     })
+}
+
+/// Now, RFC 3339 in UTC to the second.
+fn utc_now() -> String {
+    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
 /// A point on the channel's boundary moved 1e-9 inside (the native mesh is
@@ -639,6 +709,14 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
             _ => anyhow::bail!("FBI_BENCH_FRONT_NP: '{s}' is not a rank count >= 1"),
         })
         .collect::<anyhow::Result<_>>()?;
+    let taus: Vec<bool> = list("FBI_BENCH_FRONT_TAU", "withDt,withoutDt")
+        .split(',')
+        .map(|s| match s.trim() {
+            "withDt" => Ok(false),
+            "withoutDt" => Ok(true),
+            _ => anyhow::bail!("FBI_BENCH_FRONT_TAU: '{s}' is not withDt or withoutDt"),
+        })
+        .collect::<anyhow::Result<_>>()?;
     let mut out = Vec::new();
     for &path in &paths {
         for &n in &ns {
@@ -647,13 +725,23 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
                 "FBI_BENCH_FRONT_N: {n} must be even (the beam on cell edges)"
             );
             for &dt in &dts {
-                let ranks: &[usize] = if path == FrontPath::Native {
-                    &[1]
+                // Native: the rayon pool, and tau with and without dt;
+                // OpenFOAM: the rank counts.
+                let (ranks, taus): (&[usize], &[bool]) = if path == FrontPath::Native {
+                    (&[1], &taus)
                 } else {
-                    &nps
+                    (&nps, &[false])
                 };
                 for &np in ranks {
-                    out.push(Variant { path, n, dt, np });
+                    for &tau_without_dt in taus {
+                        out.push(Variant {
+                            path,
+                            n,
+                            dt,
+                            np,
+                            tau_without_dt,
+                        });
+                    }
                 }
             }
         }
@@ -683,15 +771,33 @@ pub fn obstacle_front() -> anyhow::Result<Report> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
     let dir = bench_dir("obstacle-front");
     std::fs::create_dir_all(&dir)?;
-    let mut runs = Vec::new();
+    // FBI_BENCH_FRONT_REUSE=1: the runs of an earlier report in the same
+    // directory stand for their variants (a front built over several
+    // invocations; each run says when it was measured).
+    let earlier: Vec<FrontRun> =
+        if std::env::var_os("FBI_BENCH_FRONT_REUSE").is_some_and(|v| v == "1") {
+            earlier_runs(&dir.join("obstacle-front.json"))?
+        } else {
+            Vec::new()
+        };
+    let mut runs: Vec<FrontRun> = earlier
+        .iter()
+        .filter(|r| !variants.iter().any(|v| v.same(&r.variant)))
+        .cloned()
+        .collect();
     for (k, v) in variants.iter().enumerate() {
-        let what = format!(
-            "{} h = 1/{} dt = {} np = {}",
-            v.path.name(),
-            v.n,
-            v.dt,
-            v.np
-        );
+        let what = v.describe();
+        if let Some(r) = earlier.iter().find(|r| r.variant.same(v)) {
+            eprintln!(
+                "obstacle-front [{}/{}]: {what}: reused ({:.1} s wall, measured {})",
+                k + 1,
+                variants.len(),
+                r.wall_seconds,
+                r.measured
+            );
+            runs.push(r.clone());
+            continue;
+        }
         eprintln!("obstacle-front [{}/{}]: {what} ...", k + 1, variants.len());
         let r = run_variant(&fbi, &src, v, &reference)
             .with_context(|| format!("obstacle-front: {what}"))?;
@@ -817,6 +923,7 @@ fn front_table(runs: &[FrontRun], level: u32) -> anyhow::Result<Table> {
         "n",
         "dt",
         "np",
+        "tau",
         "wall_seconds",
         "cpu_seconds",
         "peak_memory_mb",
@@ -836,6 +943,14 @@ fn front_table(runs: &[FrontRun], level: u32) -> anyhow::Result<Table> {
             r.variant.n.into(),
             r.variant.dt.into(),
             r.variant.np.into(),
+            (if r.variant.path != FrontPath::Native {
+                ""
+            } else if r.variant.tau_without_dt {
+                "withoutDt"
+            } else {
+                "withDt"
+            })
+            .into(),
             r.wall_seconds.into(),
             r.cpu_seconds.into(),
             (r.peak_memory_bytes as f64 / 1e6).into(),
