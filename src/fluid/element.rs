@@ -45,7 +45,7 @@ pub(crate) const GAUSS2: [f64; 2] = [-0.577_350_269_189_625_8, 0.577_350_269_189
 pub const M_K: f64 = 1.0 / 3.0;
 
 /// Whether the time step enters the stabilisation parameter tau_M.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "camelCase")]
 pub enum TauTime {
     /// sigma = 1/(theta dt) in tau_M (Franca-Barrenechea-Valentin-Frey-Wall
@@ -319,10 +319,14 @@ pub(crate) fn element_kernel_with(
     }
     let shape = N.with(|n| *n);
     let h = geo.h;
-    let sigma = if p.inv_dt > 0.0 && p.tau_time == TauTime::WithDt {
+    let sigma = if p.inv_dt > 0.0 {
         p.inv_dt / p.theta
     } else {
         0.0
+    };
+    let sigma_tau = match p.tau_time {
+        TauTime::WithDt => sigma,
+        TauTime::WithoutDt => 0.0,
     };
     let (rho, mu, th) = (p.rho, p.mu, p.theta);
     let rdt = rho * p.inv_dt;
@@ -356,7 +360,7 @@ pub(crate) fn element_kernel_with(
         // Without convection the advective velocity is zero (Stokes).
         let cv = if p.convection { 1.0 } else { 0.0 };
         let newton = p.newton && p.convection;
-        let (tau_m, tau_c) = tau(rho, mu, sigma, h, speed);
+        let (tau_m, tau_c) = tau(rho, mu, sigma_tau, h, speed);
         let tau_m_supg = if p.supg { tau_m } else { 0.0 };
         let tau_p = if p.pspg { tau_m / rho } else { 0.0 };
         let tau_c = if p.grad_div { tau_c } else { 0.0 };

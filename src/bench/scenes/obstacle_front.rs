@@ -56,6 +56,7 @@ use crate::beam::config::GeometryConfig;
 use crate::bench::{bench_dir, load_average};
 use crate::case::{read_beam_case, Transport};
 use crate::compare::native_velocity_at;
+use crate::fluid::TauTime;
 use crate::report::{Check, Report, Table};
 use crate::sidecar::launch::FoamEnv;
 use crate::verify::cases::{edited_copy, set_entries};
@@ -216,10 +217,27 @@ pub struct Variant {
     pub dt: f64,
     /// MPI ranks of the OpenFOAM paths (the native path always uses the
     /// rayon pool, both cores here).
+    #[serde(default = "one")]
     pub np: usize,
-    /// Native only: the stabilisation's tau without the time step
-    /// (`nativeFluid { tau withoutDt; }`).
-    pub tau_without_dt: bool,
+    /// Native only: `nativeFluid { tau ...; }`, whether 1/(theta dt)
+    /// enters the stabilisation.
+    #[serde(default)]
+    pub tau: TauTime,
+    /// Reports before `tau` said `tau_without_dt: true` for `withoutDt`.
+    #[serde(default, skip_serializing)]
+    tau_without_dt: bool,
+}
+
+fn one() -> usize {
+    1
+}
+
+/// The `nativeFluid` keyword of a [`TauTime`].
+fn tau_name(t: TauTime) -> &'static str {
+    match t {
+        TauTime::WithDt => "withDt",
+        TauTime::WithoutDt => "withoutDt",
+    }
 }
 
 impl Variant {
@@ -228,15 +246,14 @@ impl Variant {
         self.path == o.path
             && self.n == o.n
             && self.np == o.np
-            && self.tau_without_dt == o.tau_without_dt
+            && self.tau == o.tau
             && (self.dt - o.dt).abs() <= 1e-12 * self.dt
     }
 
     fn describe(&self) -> String {
-        let tau = if self.tau_without_dt {
-            " tau withoutDt"
-        } else {
-            ""
+        let tau = match self.tau {
+            TauTime::WithDt => String::new(),
+            t => format!(" tau {}", tau_name(t)),
         };
         format!(
             "{} h = 1/{} dt = {} np = {}{tau}",
@@ -271,7 +288,9 @@ pub struct FrontRun {
     pub time: f64,
     pub errors: Vec<LineError>,
     /// When it ran (UTC) and the 1-minute load average just before.
+    #[serde(default)]
     pub measured: String,
+    #[serde(default)]
     pub load_average: Option<f64>,
 }
 
@@ -287,7 +306,14 @@ fn earlier_runs(path: &Path) -> anyhow::Result<Vec<FrontRun>> {
         .and_then(|d| d.get("runs"))
         .cloned()
         .unwrap_or_default();
-    serde_json::from_value(runs).with_context(|| format!("{}: detail.runs", path.display()))
+    let mut runs: Vec<FrontRun> =
+        serde_json::from_value(runs).with_context(|| format!("{}: detail.runs", path.display()))?;
+    for r in &mut runs {
+        if r.variant.tau_without_dt {
+            r.variant.tau = TauTime::WithoutDt;
+        }
+    }
+    Ok(runs)
 }
 
 /// What the child commands of a run cost together: times add up, the peak
@@ -332,7 +358,7 @@ fn front_copy(src: &Path, v: &Variant) -> anyhow::Result<PathBuf> {
         v.path.name(),
         v.dt,
         v.np,
-        v.tau_without_dt
+        tau_name(v.tau)
     );
     // The beams step with the fluid: their `analysis { ... dt X; }` too.
     let beams = std::fs::read_to_string(src.join("constant/beamProperties"))?;
@@ -365,10 +391,13 @@ fn front_copy(src: &Path, v: &Variant) -> anyhow::Result<PathBuf> {
             ("writeInterval", END_TIME.to_string()),
         ],
     )?;
-    if v.tau_without_dt {
+    if v.tau != TauTime::WithDt {
         let file = case.join("system/fvSolution");
         let mut text = std::fs::read_to_string(&file)?;
-        text.push_str("\nnativeFluid\n{\n    tau withoutDt;\n}\n");
+        text.push_str(&format!(
+            "\nnativeFluid\n{{\n    tau {};\n}}\n",
+            tau_name(v.tau)
+        ));
         std::fs::write(&file, text)?;
     }
     Ok(case)
@@ -709,12 +738,13 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
             _ => anyhow::bail!("FBI_BENCH_FRONT_NP: '{s}' is not a rank count >= 1"),
         })
         .collect::<anyhow::Result<_>>()?;
-    let taus: Vec<bool> = list("FBI_BENCH_FRONT_TAU", "withDt,withoutDt")
+    let all = [TauTime::WithDt, TauTime::WithoutDt];
+    let taus: Vec<TauTime> = list("FBI_BENCH_FRONT_TAU", "withDt,withoutDt")
         .split(',')
-        .map(|s| match s.trim() {
-            "withDt" => Ok(false),
-            "withoutDt" => Ok(true),
-            _ => anyhow::bail!("FBI_BENCH_FRONT_TAU: '{s}' is not withDt or withoutDt"),
+        .map(|s| {
+            all.into_iter()
+                .find(|&t| tau_name(t) == s.trim())
+                .with_context(|| format!("FBI_BENCH_FRONT_TAU: '{s}' is not withDt or withoutDt"))
         })
         .collect::<anyhow::Result<_>>()?;
     let mut out = Vec::new();
@@ -727,19 +757,20 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
             for &dt in &dts {
                 // Native: the rayon pool, and tau with and without dt;
                 // OpenFOAM: the rank counts.
-                let (ranks, taus): (&[usize], &[bool]) = if path == FrontPath::Native {
+                let (ranks, taus): (&[usize], &[TauTime]) = if path == FrontPath::Native {
                     (&[1], &taus)
                 } else {
-                    (&nps, &[false])
+                    (&nps, &[TauTime::WithDt])
                 };
                 for &np in ranks {
-                    for &tau_without_dt in taus {
+                    for &tau in taus {
                         out.push(Variant {
                             path,
                             n,
                             dt,
                             np,
-                            tau_without_dt,
+                            tau,
+                            tau_without_dt: false,
                         });
                     }
                 }
@@ -785,6 +816,7 @@ pub fn obstacle_front() -> anyhow::Result<Report> {
         .filter(|r| !variants.iter().any(|v| v.same(&r.variant)))
         .cloned()
         .collect();
+    let mut failures: Vec<(String, String)> = Vec::new();
     for (k, v) in variants.iter().enumerate() {
         let what = v.describe();
         if let Some(r) = earlier.iter().find(|r| r.variant.same(v)) {
@@ -799,8 +831,17 @@ pub fn obstacle_front() -> anyhow::Result<Report> {
             continue;
         }
         eprintln!("obstacle-front [{}/{}]: {what} ...", k + 1, variants.len());
-        let r = run_variant(&fbi, &src, v, &reference)
-            .with_context(|| format!("obstacle-front: {what}"))?;
+        // A run that fails (pimpleFoam beyond its Courant limit, a
+        // diverging Newton) is reported and left off the front.
+        let r = match run_variant(&fbi, &src, v, &reference) {
+            Ok(r) => r,
+            Err(e) => {
+                let e = format!("{e:#}");
+                eprintln!("    failed: {}", e.lines().next().unwrap_or(""));
+                failures.push((v.describe(), e));
+                continue;
+            }
+        };
         eprintln!(
             "    {:.1} s wall, {:.1} s CPU, {:.0} MB; rms u_x error {}",
             r.wall_seconds,
@@ -822,6 +863,7 @@ pub fn obstacle_front() -> anyhow::Result<Report> {
         .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     let mut r = Report::new("obstacle-front");
     front_checks(&mut r, &runs, &fronts);
+    r.detail("failed_runs", &failures);
     r.detail(
         "reference",
         format!("foam-cases/obstacle-bodyfitted/reference/level-{level} (body-fitted, not fbi)"),
@@ -835,7 +877,14 @@ pub fn obstacle_front() -> anyhow::Result<Report> {
         missing.map_or("run".to_string(), |w| format!("not run: {w}")),
     )
     .detail("output", dir.display().to_string());
-    r.table(front_table(&runs, level)?);
+    let mut table = front_table(&runs, level)?;
+    for (what, e) in &failures {
+        table.note(format!(
+            "failed: {what}: {}",
+            e.lines().next().unwrap_or("")
+        ));
+    }
+    r.table(table);
     std::fs::write(dir.join("obstacle-front.json"), r.to_json_line() + "\n")?;
     Ok(r)
 }
@@ -943,12 +992,10 @@ fn front_table(runs: &[FrontRun], level: u32) -> anyhow::Result<Table> {
             r.variant.n.into(),
             r.variant.dt.into(),
             r.variant.np.into(),
-            (if r.variant.path != FrontPath::Native {
-                ""
-            } else if r.variant.tau_without_dt {
-                "withoutDt"
+            (if r.variant.path == FrontPath::Native {
+                tau_name(r.variant.tau)
             } else {
-                "withDt"
+                ""
             })
             .into(),
             r.wall_seconds.into(),
