@@ -247,3 +247,41 @@ fn body_force_gives_hydrostatic_pressure() {
         );
     }
 }
+
+/// `steady: true` (ddtSchemes steadyState): a step solves the steady
+/// problem with the data of its end time. Two pseudo steps of a ramped
+/// inlet land on the steady solution of the final inflow (the same as
+/// `solve_steady` there) and do not depend on the step size.
+#[test]
+fn steady_steps_solve_the_steady_problem_at_their_end_time() {
+    let f = TimeFunction::table(vec![(0.0, 0.0), (1.0, 1.0), (10.0, 1.0)]).unwrap();
+    let ramp = VelocityBc::scaled([1.0, 0.0, 0.0], &f);
+    let steady = FluidParams { steady: true, ..params() };
+    let mut a = channel([6, 3, 3], ramp.clone(), steady.clone());
+    a.step(0.5).unwrap();
+    a.step(1.5).unwrap();
+    assert!((a.time() - 2.0).abs() < 1e-15);
+    let mut b = channel([6, 3, 3], ramp.clone(), steady);
+    b.step(2.0).unwrap();
+    let mut c = channel([6, 3, 3], ramp, params());
+    let mut st = c.state().clone();
+    st.time = 2.0;
+    c.restore(st).unwrap();
+    c.solve_steady(&mut fbi::fluid::NoCoupling).unwrap();
+    let d = |x: &FluidSolver, y: &FluidSolver| {
+        x.velocities().iter().zip(y.velocities()).map(|(p, q)| (p - q).norm()).fold(0.0, f64::max)
+    };
+    let umax = c.velocities().iter().map(|u| u.norm()).fold(0.0, f64::max);
+    assert!(umax > 0.5, "the inflow drives a flow: {umax}");
+    assert!(d(&a, &c) < 1e-8 * umax, "two steps vs solve_steady: {}", d(&a, &c));
+    assert!(d(&b, &c) < 1e-8 * umax, "one step vs solve_steady: {}", d(&b, &c));
+    // After the first pseudo step (t = 0.5) the inflow was 0.5: half the flow.
+    let mut h = channel(
+        [6, 3, 3],
+        VelocityBc::scaled([1.0, 0.0, 0.0], &f),
+        FluidParams { steady: true, ..params() },
+    );
+    h.step(0.5).unwrap();
+    let uh = h.velocities().iter().map(|u| u.norm()).fold(0.0, f64::max);
+    assert!((uh / umax - 0.5).abs() < 0.1, "{uh} vs {umax}");
+}

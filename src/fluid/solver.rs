@@ -208,6 +208,11 @@ pub struct FluidParams {
     /// One-step-theta parameter in (0, 1]: 1 backward Euler, 0.5
     /// Crank-Nicolson. Default 1.
     pub theta: f64,
+    /// Steady equations (`ddtSchemes { default steadyState; }`): every
+    /// "step" solves the steady problem with the boundary data of its end
+    /// time, from the last solution, as simpleFoam steps its pseudo time.
+    /// Default false.
+    pub steady: bool,
     /// Body force density. Default none.
     pub body_force: BodyForce,
     /// The convective term `rho (u . grad) u`. Default true; false solves
@@ -233,6 +238,7 @@ impl Default for FluidParams {
             rho: 1.0,
             mu: 1e-2,
             theta: 1.0,
+            steady: false,
             body_force: BodyForce::None,
             convection: true,
             stabilisation: Stabilisation::default(),
@@ -902,6 +908,15 @@ impl FluidSolver {
             });
         }
         let t_new = self.state.time + dt;
+        if self.params.steady {
+            // No time derivative, data of t_new; no extrapolation over
+            // the pseudo step (the start is the last solution).
+            let kp = self.kernel_params(0.0, 1.0);
+            let saved = self.history.previous.take();
+            let stats = self.newton(t_new, t_new, f64::INFINITY, kp, hook);
+            self.history.previous = saved;
+            return stats;
+        }
         let kp = self.kernel_params(1.0 / dt, self.params.theta);
         self.newton(t_new, self.state.time, dt, kp, hook)
     }

@@ -127,15 +127,16 @@ pub fn build_fluid(
         );
         control.end_time = t;
     }
-    let theta =
-        read_theta(case)?.context("steadyState ddt schemes are not supported by `fbi run` yet")?;
+    // steadyState: each step is a steady solve at its end time.
+    let theta = read_theta(case)?;
     let transport = Transport::read(case)?;
     let start_dir = time_dir(case, control.start_time)?;
     let bcs = read_fluid_bcs(&start_dir, &mesh, transport.rho)?;
     let mut params = FluidParams {
         rho: transport.rho,
         mu: transport.mu(),
-        theta,
+        theta: theta.unwrap_or(1.0),
+        steady: theta.is_none(),
         ..Default::default()
     };
     crate::fluid::NativeFluidSettings::read(case)?.apply(&mut params);

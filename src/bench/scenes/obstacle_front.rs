@@ -36,6 +36,8 @@
 //! `FBI_BENCH_FRONT_PATHS` (default `native,openfoam,porosity`),
 //! the native stabilisation `FBI_BENCH_FRONT_TAU` (default
 //! `withDt,withoutDt`: tau_M with and without 1/(theta dt)),
+//! native steady solves `FBI_BENCH_FRONT_STEADY` (default `no`; `yes,no`
+//! adds them: `ddtSchemes steadyState`, one steady solve per step),
 //! MPI ranks of the OpenFOAM paths `FBI_BENCH_FRONT_NP` (default `1,2`:
 //! the native path uses both cores, so the others may too), reference
 //! level `FBI_BENCH_FRONT_LEVEL` (default the finest stored).
@@ -223,6 +225,11 @@ pub struct Variant {
     /// enters the stabilisation.
     #[serde(default)]
     pub tau: TauTime,
+    /// Native only: `ddtSchemes { default steadyState; }`, each step a
+    /// steady solve at its end time (the flow at t = 0.5 is steady: the
+    /// ramp ends at t = 0.1).
+    #[serde(default)]
+    pub steady: bool,
     /// Reports before `tau` said `tau_without_dt: true` for `withoutDt`.
     #[serde(default, skip_serializing)]
     tau_without_dt: bool,
@@ -247,6 +254,7 @@ impl Variant {
             && self.n == o.n
             && self.np == o.np
             && self.tau == o.tau
+            && self.steady == o.steady
             && (self.dt - o.dt).abs() <= 1e-12 * self.dt
     }
 
@@ -255,8 +263,9 @@ impl Variant {
             TauTime::WithDt => String::new(),
             t => format!(" tau {}", tau_name(t)),
         };
+        let steady = if self.steady { " steadyState" } else { "" };
         format!(
-            "{} h = 1/{} dt = {} np = {}{tau}",
+            "{} h = 1/{} dt = {} np = {}{tau}{steady}",
             self.path.name(),
             self.n,
             self.dt,
@@ -391,6 +400,13 @@ fn front_copy(src: &Path, v: &Variant) -> anyhow::Result<PathBuf> {
             ("writeInterval", END_TIME.to_string()),
         ],
     )?;
+    if v.steady {
+        let file = case.join("system/fvSchemes");
+        let text = std::fs::read_to_string(&file)?;
+        let from = "default         CrankNicolson 1;";
+        anyhow::ensure!(text.contains(from), "{}: no '{from}'", file.display());
+        std::fs::write(&file, text.replace(from, "default         steadyState;"))?;
+    }
     if v.tau != TauTime::WithDt {
         let file = case.join("system/fvSolution");
         let mut text = std::fs::read_to_string(&file)?;
@@ -747,6 +763,14 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
                 .with_context(|| format!("FBI_BENCH_FRONT_TAU: '{s}' is not withDt or withoutDt"))
         })
         .collect::<anyhow::Result<_>>()?;
+    let steadies: Vec<bool> = list("FBI_BENCH_FRONT_STEADY", "no")
+        .split(',')
+        .map(|s| match s.trim() {
+            "no" => Ok(false),
+            "yes" => Ok(true),
+            _ => anyhow::bail!("FBI_BENCH_FRONT_STEADY: '{s}' is not yes or no"),
+        })
+        .collect::<anyhow::Result<_>>()?;
     let mut out = Vec::new();
     for &path in &paths {
         for &n in &ns {
@@ -762,16 +786,24 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
                 } else {
                     (&nps, &[TauTime::WithDt])
                 };
+                let steadies: &[bool] = if path == FrontPath::Native {
+                    &steadies
+                } else {
+                    &[false]
+                };
                 for &np in ranks {
                     for &tau in taus {
-                        out.push(Variant {
-                            path,
-                            n,
-                            dt,
-                            np,
-                            tau,
-                            tau_without_dt: false,
-                        });
+                        for &steady in steadies {
+                            out.push(Variant {
+                                path,
+                                n,
+                                dt,
+                                np,
+                                tau,
+                                steady,
+                                tau_without_dt: false,
+                            });
+                        }
                     }
                 }
             }
@@ -973,6 +1005,7 @@ fn front_table(runs: &[FrontRun], level: u32) -> anyhow::Result<Table> {
         "dt",
         "np",
         "tau",
+        "steady",
         "wall_seconds",
         "cpu_seconds",
         "peak_memory_mb",
@@ -998,6 +1031,7 @@ fn front_table(runs: &[FrontRun], level: u32) -> anyhow::Result<Table> {
                 ""
             })
             .into(),
+            (if r.variant.steady { "yes" } else { "" }).into(),
             r.wall_seconds.into(),
             r.cpu_seconds.into(),
             (r.peak_memory_bytes as f64 / 1e6).into(),
