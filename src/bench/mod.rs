@@ -52,7 +52,7 @@ pub fn tasks() -> Vec<Task> {
         },
         Task {
             name: "obstacle-front",
-            about: "obstacle t = 0.5: rms/max u_x error on four lines against the body-fitted reference vs wall time, CPU time, memory; native, OpenFOAM path, porosity stand-in at h = 1/8, 1/16, 1/32 (FBI_BENCH_FRONT_N/DT/PATHS); CSV + JSON + SVG",
+            about: "obstacle t = 0.5: rms/max u_x error on four lines against the body-fitted reference vs wall time, CPU time, memory; native (tau with/without dt), OpenFOAM path, porosity stand-in at h = 1/8 .. 1/32, dt = 1e-3 .. 5e-2 (45 runs, ~1.2 h; FBI_BENCH_FRONT_N/DT/PATHS/TAU/NP/STEADY pick a product, FBI_BENCH_FRONT_REUSE=1 reuses earlier runs); CSV + JSON + SVG",
             run: scenes::obstacle_front,
         },
         Task {

@@ -31,15 +31,17 @@
 //! ([`Front`]); the checks compare the native front with the best of the
 //! others at every measured wall time from 10 s to the largest native run.
 //!
-//! Sizes: `FBI_BENCH_FRONT_N` (default `8,16,32`), time steps
+//! Without any `FBI_BENCH_FRONT_*` variable the default set runs
+//! ([`default_variants`]); with one, the product of: sizes
+//! `FBI_BENCH_FRONT_N` (default `8,16,32`), time steps
 //! `FBI_BENCH_FRONT_DT` (default `1e-3,1e-2`), paths
 //! `FBI_BENCH_FRONT_PATHS` (default `native,openfoam,porosity`),
 //! the native stabilisation `FBI_BENCH_FRONT_TAU` (default
 //! `withDt,withoutDt`: tau_M with and without 1/(theta dt)),
 //! native steady solves `FBI_BENCH_FRONT_STEADY` (default `no`; `yes,no`
 //! adds them: `ddtSchemes steadyState`, one steady solve per step),
-//! MPI ranks of the OpenFOAM paths `FBI_BENCH_FRONT_NP` (default `1,2`:
-//! the native path uses both cores, so the others may too), reference
+//! MPI ranks of the OpenFOAM paths `FBI_BENCH_FRONT_NP` (default `1`;
+//! `1,2` adds two ranks, since the native path uses both cores), reference
 //! level `FBI_BENCH_FRONT_LEVEL` (default the finest stored).
 //! Output (`$FBI_BENCH_DIR/obstacle-front`): `obstacle-front.csv`,
 //! `obstacle-front.json` (the report), `obstacle-front.svg`.
@@ -719,7 +721,63 @@ impl Front {
 
 /// The parameters from the environment (module doc).
 fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
-    let list = |k: &str, d: &str| std::env::var(k).unwrap_or_else(|_| d.to_string());
+    let keys = ["N", "DT", "PATHS", "NP", "TAU", "STEADY"];
+    if keys
+        .iter()
+        .all(|k| std::env::var_os(format!("FBI_BENCH_FRONT_{k}")).is_none())
+    {
+        return Ok(default_variants());
+    }
+    variants_from(|k, d| std::env::var(k).unwrap_or_else(|_| d.to_string()))
+}
+
+/// The default set: every path at h = 1/8 .. 1/32 and dt = 5e-2, at
+/// 1/8, 1/16, 1/32 and dt = 1e-3 (the paper's), 1e-2, at 1/12 and 1/24
+/// and dt = 1e-2; the native `tau withoutDt` up to 1/16 (its FGMRES needs
+/// 3-13x the iterations of withDt, so larger meshes cost more than they
+/// can gain here). About 45 runs, 1.2 h on the 2-core machine.
+fn default_variants() -> Vec<Variant> {
+    let rounds: [&[(&str, &str)]; 4] = [
+        &[
+            ("FBI_BENCH_FRONT_N", "8,16,32"),
+            ("FBI_BENCH_FRONT_DT", "1e-3,1e-2"),
+        ],
+        &[
+            ("FBI_BENCH_FRONT_N", "8,12,16,24,32"),
+            ("FBI_BENCH_FRONT_DT", "5e-2"),
+        ],
+        &[
+            ("FBI_BENCH_FRONT_N", "12,24"),
+            ("FBI_BENCH_FRONT_DT", "1e-2"),
+        ],
+        &[
+            ("FBI_BENCH_FRONT_N", "8,12,16"),
+            ("FBI_BENCH_FRONT_DT", "1e-2,5e-2"),
+            ("FBI_BENCH_FRONT_PATHS", "native"),
+            ("FBI_BENCH_FRONT_TAU", "withoutDt"),
+        ],
+    ];
+    let mut out: Vec<Variant> = Vec::new();
+    for round in rounds {
+        let vs = variants_from(|k, d| {
+            round
+                .iter()
+                .find(|e| e.0 == k)
+                .map_or(d, |e| e.1)
+                .to_string()
+        })
+        .expect("the default rounds parse");
+        for v in vs {
+            if !out.iter().any(|o| o.same(&v)) {
+                out.push(v);
+            }
+        }
+    }
+    out
+}
+
+/// The product of the lists `list(key, default)` gives.
+fn variants_from(list: impl Fn(&str, &str) -> String) -> anyhow::Result<Vec<Variant>> {
     let ns: Vec<usize> = list("FBI_BENCH_FRONT_N", "8,16,32")
         .split(',')
         .map(|s| {
@@ -747,7 +805,7 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
                 })
         })
         .collect::<anyhow::Result<_>>()?;
-    let nps: Vec<usize> = list("FBI_BENCH_FRONT_NP", "1,2")
+    let nps: Vec<usize> = list("FBI_BENCH_FRONT_NP", "1")
         .split(',')
         .map(|s| match s.trim().parse::<usize>() {
             Ok(k) if k >= 1 => Ok(k),
@@ -755,7 +813,7 @@ fn variants_from_env() -> anyhow::Result<Vec<Variant>> {
         })
         .collect::<anyhow::Result<_>>()?;
     let all = [TauTime::WithDt, TauTime::WithoutDt];
-    let taus: Vec<TauTime> = list("FBI_BENCH_FRONT_TAU", "withDt,withoutDt")
+    let taus: Vec<TauTime> = list("FBI_BENCH_FRONT_TAU", "withDt")
         .split(',')
         .map(|s| {
             all.into_iter()
@@ -940,8 +998,8 @@ fn fronts(runs: &[FrontRun]) -> Vec<(FrontPath, &'static str, Front)> {
 }
 
 /// Per line: the native front against the best other at every measured
-/// wall time from 10 s (or the cheapest native run, if sooner) to the
-/// largest native run (the ratio native / best other; at most 1 passes).
+/// wall time from 10 s (from the cheapest native run when all native runs
+/// are faster) to the largest native run (the ratio native / best other; at most 1 passes).
 fn front_checks(r: &mut Report, runs: &[FrontRun], fronts: &[(FrontPath, &'static str, Front)]) {
     let native: Vec<f64> = runs
         .iter()
@@ -949,8 +1007,13 @@ fn front_checks(r: &mut Report, runs: &[FrontRun], fronts: &[(FrontPath, &'stati
         .map(|r| r.wall_seconds)
         .collect();
     let native_end = native.iter().copied().fold(0.0, f64::max);
-    // From 10 s, or from the cheapest native run when all are faster.
-    let from = native.iter().copied().fold(10.0, f64::min);
+    // From 10 s (the window), or from the cheapest native run
+    // when every native run is faster.
+    let from = if native_end >= 10.0 {
+        10.0
+    } else {
+        native.iter().copied().fold(f64::INFINITY, f64::min)
+    };
     let mut times: Vec<f64> = runs
         .iter()
         .map(|r| r.wall_seconds)
@@ -1190,6 +1253,16 @@ mod tests {
         assert!((e[0].max - 0.2).abs() < 1e-12);
         assert!((e[0].rms - (0.5f64 * 0.04).sqrt()).abs() < 1e-12);
         assert!(line_errors(std::slice::from_ref(&line), |_, s| (s < 0.5).then_some(1.0)).is_err());
+    }
+
+    #[test]
+    fn the_default_set_is_the_four_rounds_without_repeats() {
+        let v = default_variants();
+        assert_eq!(v.len(), 18 + 15 + 6 + 6);
+        for (i, a) in v.iter().enumerate() {
+            assert!(v[i + 1..].iter().all(|b| !a.same(b)), "{a:?} twice");
+        }
+        assert_eq!(v.iter().filter(|x| x.tau == TauTime::WithoutDt).count(), 6);
     }
 
     #[test]
