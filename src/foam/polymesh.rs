@@ -580,6 +580,17 @@ fn default_groups(kind: &str) -> Vec<String> {
     }
 }
 
+/// The words of an `inGroups` value as text: `1(wall)`, `List<word>
+/// 2(a b)`, `0()`, `(a b)`.
+fn group_words(v: &str) -> Vec<String> {
+    let v = v.trim();
+    let v = v.strip_prefix("List<word>").unwrap_or(v).trim_start();
+    let v = v.trim_start_matches(|c: char| c.is_ascii_digit()).trim();
+    let v = v.strip_prefix('(').unwrap_or(v);
+    let v = v.strip_suffix(')').unwrap_or(v);
+    v.split_whitespace().map(str::to_string).collect()
+}
+
 /// Reconstructs the OpenFOAM node order of a hex from its 6 outward quads.
 fn hex_from_faces(cell: usize, quads: &[[usize; 4]; 6]) -> Result<[usize; 8]> {
     let not_hex = |reason: &str| PolyMeshError::NotHex {
@@ -799,6 +810,7 @@ fn read_boundary(f: &FoamFile) -> Result<Vec<PolyPatch>> {
 }
 
 /// The `cellZones` file, if there is one (ASCII; a binary one is skipped).
+/// `faceZones` and `pointZones` are not read: nothing in fbi uses them.
 fn read_cell_zones(dir: &Path) -> Result<Vec<CellZone>> {
     if !dir.join("cellZones").exists() && !dir.join("cellZones.gz").exists() {
         return Ok(Vec::new());
@@ -807,8 +819,11 @@ fn read_cell_zones(dir: &Path) -> Result<Vec<CellZone>> {
         return Ok(Vec::new());
     };
     let t = f.last_list()?;
-    let Token::List(items) = &t.token else {
-        return Err(f.bad(t, "expected a list of zones"));
+    // An empty list (`0()`, `0 ( )`) is read by the numeric fast path.
+    let items = match &t.token {
+        Token::List(items) => items.as_slice(),
+        Token::Numeric(n) if n.is_empty() => &[],
+        _ => return Err(f.bad(t, "expected a list of zones")),
     };
     let mut out = Vec::new();
     let mut it = items.iter();
@@ -1301,11 +1316,7 @@ impl<'a> Scan<'a> {
                     "type" => p.kind = v,
                     "nFaces" => p.n_faces = num(&v, self)?,
                     "startFace" => p.start_face = num(&v, self)?,
-                    "inGroups" => {
-                        let inner = v.trim_start_matches(|c: char| c.is_ascii_digit());
-                        let inner = inner.trim().trim_start_matches('(').trim_end_matches(')');
-                        p.in_groups = inner.split_whitespace().map(str::to_string).collect();
-                    }
+                    "inGroups" => p.in_groups = group_words(&v),
                     _ => p.extra.push((key, v)),
                 }
             }
@@ -1416,6 +1427,144 @@ mod tests {
         let mut s = Scan::new(&bin, &p);
         let h = s.header().unwrap();
         assert_eq!(s.labels(&h).unwrap(), vec![5, 9]);
+    }
+
+    /// A hex box written to a temporary polyMesh directory, for edits of
+    /// single files by the tests below.
+    fn box_dir() -> (tempfile::TempDir, PathBuf, PolyMesh) {
+        let m = HexMesh::structured_box([2, 1, 1], [0.0; 3], [2.0, 1.0, 1.0]);
+        let pm = PolyMesh::from_hex(&m).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("polyMesh");
+        pm.write(&d).unwrap();
+        (dir, d, pm)
+    }
+
+    fn write_mesh_file(dir: &Path, name: &str, format: &str, class: &str, body: &str) {
+        std::fs::write(
+            dir.join(name),
+            format!(
+                "FoamFile\n{{\n    version 2.0;\n    format {format};\n    class {class};\n    \
+                 location \"constant/polyMesh\";\n    object {name};\n}}\n\n{body}\n"
+            ),
+        )
+        .unwrap();
+    }
+
+    /// snappyHexMesh, polyDualMesh and extrudeMesh write empty zone lists
+    /// as `0()`; other writers as `0` and `()` on lines of their own. Both
+    /// read, for all three zone files (regression: "cellZones:18: expected
+    /// a list of zones").
+    #[test]
+    fn empty_zone_lists_read() {
+        for body in ["0()", "0\n(\n)\n", "()"] {
+            let (_t, d, pm) = box_dir();
+            for z in ["cellZones", "faceZones", "pointZones"] {
+                write_mesh_file(&d, z, "ascii", "regIOobject", body);
+            }
+            let back = PolyMesh::read(&d).unwrap_or_else(|e| panic!("{body:?}: {e}"));
+            assert!(back.cell_zones.is_empty());
+            assert_eq!(back.faces, pm.faces);
+        }
+    }
+
+    /// Non-empty zones as snappyHexMesh writes them (cellZones with
+    /// `List<label>`, faceZones with a flipMap); a zone without cells.
+    #[test]
+    fn zone_lists_as_snappy_writes_them_read() {
+        let (_t, d, _) = box_dir();
+        write_mesh_file(
+            &d,
+            "cellZones",
+            "ascii",
+            "regIOobject",
+            "2\n(\nbox\n{\n    type cellZone;\ncellLabels      List<label> 1(1);\n}\n\
+             empty\n{\n    type cellZone;\ncellLabels      List<label> 0();\n}\n)",
+        );
+        write_mesh_file(
+            &d,
+            "faceZones",
+            "ascii",
+            "regIOobject",
+            "1\n(\nmid\n{\n    type faceZone;\nfaceLabels      List<label> 1(0);\n\
+             flipMap         List<bool> 1(0);\n}\n)",
+        );
+        write_mesh_file(&d, "pointZones", "ascii", "regIOobject", "0\n(\n)");
+        let back = PolyMesh::read(&d).unwrap();
+        assert_eq!(
+            back.cell_zones,
+            vec![
+                CellZone {
+                    name: "box".into(),
+                    cells: vec![1]
+                },
+                CellZone {
+                    name: "empty".into(),
+                    cells: vec![]
+                }
+            ]
+        );
+    }
+
+    /// Patch entries other than type/nFaces/startFace: every form of
+    /// `inGroups` OpenFOAM writes, `physicalType`, `transform`,
+    /// `neighbourPatch`, a sub-dictionary; in an ASCII and in a
+    /// binary-headed `boundary` file (whose entries are text either way).
+    #[test]
+    fn boundary_entries_other_than_the_three_read() {
+        for format in ["ascii", "binary"] {
+            let (_t, d, pm) = box_dir();
+            let mut body = format!("{}\n(\n", pm.boundary.len());
+            let extras = [
+                "inGroups 1(wall);\nphysicalType wall;",
+                "inGroups List<word> 2(inflow velocityInlet);\ntransform unknown;",
+                "inGroups 0();\nneighbourPatch other;\nmatchTolerance 0.0001;",
+                "physicalType patch;\ncoupleInfo { sampleMode nearestCell; offset (0 0 0); }",
+            ];
+            for (i, p) in pm.boundary.iter().enumerate() {
+                body += &format!(
+                    "{}\n{{\n type {};\n {}\n nFaces {};\n startFace {};\n}}\n",
+                    p.name,
+                    p.kind,
+                    extras[i % extras.len()],
+                    p.n_faces,
+                    p.start_face
+                );
+            }
+            body += ")";
+            write_mesh_file(&d, "boundary", format, "polyBoundaryMesh", &body);
+            let back = PolyMesh::read(&d).unwrap_or_else(|e| panic!("{format}: {e}"));
+            let b = &back.boundary;
+            assert_eq!(b.len(), pm.boundary.len());
+            for (x, y) in b.iter().zip(&pm.boundary) {
+                assert_eq!(
+                    (&x.name, &x.kind, x.n_faces, x.start_face),
+                    (&y.name, &y.kind, y.n_faces, y.start_face),
+                    "{format}"
+                );
+            }
+            assert_eq!(b[0].in_groups, vec!["wall"], "{format}");
+            assert_eq!(b[1].in_groups, vec!["inflow", "velocityInlet"], "{format}");
+            assert!(b[2].in_groups.is_empty(), "{format}");
+            let extra = |i: usize, k: &str| {
+                b[i].extra
+                    .iter()
+                    .find(|e| e.0 == k)
+                    .map(|e| e.1.clone())
+                    .unwrap_or_else(|| panic!("{format}: patch {i} has no {k}: {:?}", b[i].extra))
+            };
+            assert_eq!(extra(0, "physicalType"), "wall");
+            assert_eq!(extra(1, "transform"), "unknown");
+            assert_eq!(extra(2, "neighbourPatch"), "other");
+            assert!(extra(3, "coupleInfo").contains("nearestCell"));
+            // Written back and read again: the same patches.
+            back.write(&d).unwrap();
+            assert_eq!(
+                PolyMesh::read(&d).unwrap().boundary,
+                back.boundary,
+                "{format}"
+            );
+        }
     }
 
     #[test]
