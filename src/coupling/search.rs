@@ -115,6 +115,16 @@ pub fn search<C: Curve>(
             mesh: mesh.n_cells(),
         });
     }
+    search_bins(bins, curves, params)
+}
+
+/// [`search`] on the cell boxes alone (the candidates need nothing else),
+/// for meshes that are not a [`HexMesh`].
+pub fn search_bins<C: Curve>(
+    bins: &CellBins,
+    curves: &[C],
+    params: &SearchParams,
+) -> Result<Vec<CandidatePair>, SearchError> {
     let per: Vec<Vec<CandidatePair>> = curves
         .par_iter()
         .enumerate()

@@ -206,6 +206,39 @@ pub fn segment<C: Curve>(
             mesh: mesh.n_cells(),
         });
     }
+    segment_with(
+        mesh.n_cells(),
+        bins,
+        curves,
+        candidates,
+        |scratch: &mut SegmentScratch, e, c: &C, cell_list, out| {
+            segment_element(mesh, bins, c, e, cell_list, params, scratch, out)
+        },
+    )
+}
+
+/// The part of [`segment`] that does not depend on the cell shape: checks
+/// the candidates, groups them per element (sorted, unique) and runs
+/// `element(scratch, e, curve, cells, out) -> uncovered length` on every
+/// element in parallel.
+pub(crate) fn segment_with<C, S, F>(
+    n_cells: usize,
+    bins: &CellBins,
+    curves: &[C],
+    candidates: &[CandidatePair],
+    element: F,
+) -> Result<Segmentation, SegmentError>
+where
+    C: Curve,
+    S: Default + Send,
+    F: Fn(&mut S, usize, &C, &[usize], &mut Vec<Segment>) -> f64 + Sync + Send,
+{
+    if bins.n_cells() != n_cells {
+        return Err(SegmentError::BinsMismatch {
+            bins: bins.n_cells(),
+            mesh: n_cells,
+        });
+    }
     let ne = curves.len();
     for (index, p) in candidates.iter().enumerate() {
         if p.beam_element >= ne {
@@ -215,11 +248,11 @@ pub fn segment<C: Curve>(
                 n_elements: ne,
             });
         }
-        if p.cell >= mesh.n_cells() {
+        if p.cell >= n_cells {
             return Err(SegmentError::CellOutOfRange {
                 index,
                 cell: p.cell,
-                n_cells: mesh.n_cells(),
+                n_cells,
             });
         }
     }
@@ -247,7 +280,7 @@ pub fn segment<C: Curve>(
     let per: Vec<(Vec<Segment>, f64)> = curves
         .par_iter()
         .enumerate()
-        .map_init(SegmentScratch::default, |scratch, (e, c)| {
+        .map_init(S::default, |scratch, (e, c)| {
             let mut cell_list = &cells[start[e]..start[e + 1]];
             let dedup;
             if cell_list.windows(2).any(|w| w[0] == w[1]) {
@@ -257,7 +290,7 @@ pub fn segment<C: Curve>(
                 cell_list = &dedup;
             }
             let mut out = Vec::new();
-            let unc = segment_element(mesh, bins, c, e, cell_list, params, scratch, &mut out);
+            let unc = element(scratch, e, c, cell_list, &mut out);
             (out, unc)
         })
         .collect();
@@ -367,11 +400,26 @@ pub fn segment_element<C: Curve + ?Sized>(
         }
     }
 
+    merge_cuts(cuts, params.eta_tol);
+    let lim = 1.0 + params.touch_tol;
+    tile(curve, element, cuts, touching, out, |u, v, touching| {
+        classify_interval(bins, curve, cells, u, v, lim, touching, |c, p| {
+            Trilinear::of_cell(mesh, c)
+                .inverse(p, &params.inverse)
+                .converged_xi()
+                .map(xi_max_norm)
+        });
+    })
+}
+
+/// Sorts the cuts (which hold -1 and 1), clamps them to [-1, 1], merges
+/// those within `eta_tol` of the one before and ends the list at exactly 1.
+pub(crate) fn merge_cuts(cuts: &mut Vec<f64>, eta_tol: f64) {
     cuts.sort_unstable_by(|x, y| x.total_cmp(y));
     let mut kept = 0;
     for i in 0..cuts.len() {
         let v = cuts[i].clamp(-1.0, 1.0);
-        if kept == 0 || v - cuts[kept - 1] > params.eta_tol {
+        if kept == 0 || v - cuts[kept - 1] > eta_tol {
             cuts[kept] = v;
             kept += 1;
         }
@@ -379,18 +427,32 @@ pub fn segment_element<C: Curve + ?Sized>(
     cuts.truncate(kept);
     // The last cut is exactly 1 (the end point may have absorbed a nearby cut).
     if let Some(l) = cuts.last_mut() {
-        if 1.0 - *l <= params.eta_tol {
+        if 1.0 - *l <= eta_tol {
             *l = 1.0;
         } else {
             cuts.push(1.0);
         }
     }
+}
 
+/// Step 3 after the cuts: every interval between consecutive cuts goes to
+/// the cells `classify(u, v, touching)` puts into `touching` (ascending,
+/// (cell, depth)); none: uncovered. Neighbouring intervals with the same
+/// cells are one segment. Appends to `out`, returns the uncovered arc
+/// length.
+pub(crate) fn tile<C: Curve + ?Sized>(
+    curve: &C,
+    element: usize,
+    cuts: &[f64],
+    touching: &mut Vec<(usize, f64)>,
+    out: &mut Vec<Segment>,
+    mut classify: impl FnMut(f64, f64, &mut Vec<(usize, f64)>),
+) -> f64 {
     let first = out.len();
     let mut uncovered = 0.0;
     for w in 0..cuts.len() - 1 {
         let (u, v) = (cuts[w], cuts[w + 1]);
-        classify(mesh, bins, curve, cells, u, v, params, touching);
+        classify(u, v, touching);
         if touching.is_empty() {
             uncovered += arc_length(curve, u, v);
             continue;
@@ -437,31 +499,29 @@ fn project(hex: &Trilinear, s: &Sample, xi0: [f64; 3], params: &InverseParams) -
     }
 }
 
-/// The cells (ascending) in which the interval (u, v) lies, into `touching`.
+/// The cells (ascending) in which the interval (u, v) lies, into `touching`,
+/// with `depth(cell, p)` the point's depth in a candidate cell (<= 1
+/// inside: max |xi| on a hex, the gauge on a polyhedron; None: unknown) and
+/// `lim` = 1 + touch tolerance.
 #[allow(clippy::too_many_arguments)]
-fn classify<C: Curve + ?Sized>(
-    mesh: &HexMesh,
+pub(crate) fn classify_interval<C: Curve + ?Sized>(
     bins: &CellBins,
     curve: &C,
     cells: &[usize],
     u: f64,
     v: f64,
-    params: &SegmentParams,
+    lim: f64,
     touching: &mut Vec<(usize, f64)>,
+    depth: impl Fn(usize, &Vector3<f64>) -> Option<f64>,
 ) {
     touching.clear();
     let m = 0.5 * (u + v);
     let pm = curve.r(m);
-    let lim = 1.0 + params.touch_tol;
     bins.for_each_cell_containing_box(&pm, |c| {
         if cells.binary_search(&c).is_err() {
             return;
         }
-        if let Some(xi) = Trilinear::of_cell(mesh, c)
-            .inverse(&pm, &params.inverse)
-            .converged_xi()
-        {
-            let d = xi_max_norm(xi);
+        if let Some(d) = depth(c, &pm) {
             if d <= lim {
                 touching.push((c, d));
             }
@@ -479,12 +539,8 @@ fn classify<C: Curve + ?Sized>(
             curve.r(v),
         ];
         for t in touching.iter_mut() {
-            let hex = Trilinear::of_cell(mesh, t.0);
             for p in &q {
-                let d = hex
-                    .inverse(p, &params.inverse)
-                    .converged_xi()
-                    .map_or(f64::INFINITY, xi_max_norm);
+                let d = depth(t.0, p).unwrap_or(f64::INFINITY);
                 t.1 = t.1.max(d);
                 if t.1 > lim {
                     break;
@@ -683,7 +739,7 @@ impl<C: Curve + ?Sized> FaceCtx<'_, C> {
 }
 
 /// Roots of a t^2 + b t + c (real ones; NaN otherwise), numerically stable.
-fn quadratic_roots(a: f64, b: f64, c: f64, out: &mut [f64; 2]) {
+pub(crate) fn quadratic_roots(a: f64, b: f64, c: f64, out: &mut [f64; 2]) {
     *out = [f64::NAN; 2];
     let scale = a.abs().max(b.abs()).max(c.abs());
     if scale == 0.0 {

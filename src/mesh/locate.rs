@@ -1,5 +1,6 @@
-//! Point location and box queries on a hex mesh: a uniform grid of bins over
-//! the cells' axis-aligned bounding boxes.
+//! Point location and box queries on a hex mesh (and box queries on any
+//! cells given by their bounding boxes, [`CellBins::from_cell_boxes`]): a
+//! uniform grid of bins over the cells' axis-aligned bounding boxes.
 //!
 //! Every cell is registered in each bin its (slightly inflated) bounding box
 //! overlaps, in one compressed (CSR) array built in two passes, O(n) in the
@@ -187,11 +188,34 @@ impl CellBins {
                     }
                     b.grow(&p.coords);
                 }
-                let e = b.extent();
-                let diag = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
-                Ok(b.inflated(params.box_inflation * diag))
+                Ok(b)
             })
             .collect::<Result<_, _>>()?;
+        CellBins::from_cell_boxes(boxes, params)
+    }
+
+    /// Bins over given cell bounding boxes (true bounds of the cells, e.g.
+    /// of polyhedra, see [`crate::mesh::poly`]); each is inflated by
+    /// [`BinParams::box_inflation`] here, as for hexahedra.
+    pub fn from_cell_boxes(
+        mut boxes: Vec<Aabb>,
+        params: BinParams,
+    ) -> Result<CellBins, LocateError> {
+        let n = boxes.len();
+        if n == 0 {
+            return Err(LocateError::EmptyMesh);
+        }
+        if n >= u32::MAX as usize {
+            return Err(LocateError::TooManyCells { n_cells: n });
+        }
+        for (cell, b) in boxes.iter_mut().enumerate() {
+            if !b.is_finite() {
+                return Err(LocateError::NonFinite { cell });
+            }
+            let e = b.extent();
+            let diag = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+            *b = b.inflated(params.box_inflation * diag);
+        }
         let bounds = boxes.iter().fold(Aabb::EMPTY, |a, b| a.union(b));
         let mean_edge = boxes
             .iter()
