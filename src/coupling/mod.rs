@@ -1,8 +1,9 @@
 //! 1D–3D coupling: pair search, segmentation of beam elements at fluid-cell
 //! faces, Gauss-point-to-segment penalty integrals, coupling algorithms.
 //!
-//! Geometry stages (no physics): [`search()`] -> [`segment()`] ->
-//! [`integration_points`]; physics on top: [`penalty`] (K_FF, K_FB, K_BB),
+//! Geometry stages (no physics): [`search()`] -> [`segment()`] (hexahedra)
+//! or [`segment_poly()`] (OpenFOAM's polyhedra) -> [`integration_points`];
+//! physics on top: [`penalty`] (K_FF, K_FB, K_BB),
 //! [`Coupler`] (the matrices of the current beam configuration, rebuilt
 //! only for beams that moved), [`algorithm`] (one coupled time step,
 //! beamToFluid, fluidToBeam or twoWay), [`aitken`], [`quasi_newton`]. The
@@ -15,6 +16,7 @@ pub mod config;
 pub mod coupler;
 pub mod geometry;
 pub mod penalty;
+pub mod poly_segment;
 pub mod project;
 pub mod quasi_newton;
 pub mod search;
@@ -26,6 +28,7 @@ pub use coupler::{
     GeometryStats,
 };
 pub use geometry::{Curve, GaussRule, Line};
+pub use poly_segment::segment_poly;
 pub use project::{integration_points, IntegrationPoints, ProjectParams, ProjectionPoint};
 pub use search::{search, CandidatePair, SearchParams};
 pub use segment::{segment, Segment, SegmentParams, Segmentation};

@@ -1,4 +1,6 @@
 //! The native hexahedral mesh: points, 8-node cells, named boundary patches.
+//! ([`poly`] holds OpenFOAM's polyhedral cells for the coupling geometry of
+//! the OpenFOAM path.)
 //!
 //! Invariants: cells use OpenFOAM's/VTK's hex ordering (nodes 0-3 the bottom
 //! face counter-clockwise seen from above, 4-7 the top face above them), and
@@ -12,6 +14,7 @@ pub mod topology;
 use nalgebra::Point3;
 
 pub mod locate;
+pub mod poly;
 pub mod trilinear;
 
 /// Local coordinates of the 8 hex nodes (OpenFOAM/VTK order).
