@@ -74,6 +74,8 @@ pub enum PolyMeshError {
     Inconsistent { path: PathBuf, message: String },
     #[error("cell {cell} is not a hexahedron: {reason}")]
     NotHex { cell: usize, reason: String },
+    #[error("cell {cell}: {message}")]
+    BadCell { cell: usize, message: String },
     #[error(transparent)]
     Parse(#[from] crate::foam::FoamError),
     #[error(transparent)]
@@ -360,6 +362,112 @@ impl PolyMesh {
         Ok(mesh)
     }
 
+    /// A polyMesh in OpenFOAM's order from cells given by their outward
+    /// faces (point lists), for meshes fbi makes itself ([`tets_from_hex`],
+    /// test meshes). Faces are matched by their point sets: a face of two
+    /// cells is internal (owner the lower index, oriented as that cell
+    /// lists it; the other cell must list it reversed), a face of one cell
+    /// goes to the patch `patch_of(cell, face)` names (an index into
+    /// `patches`, (name, type) pairs). Errors name the cell.
+    pub fn from_cells(
+        points: Vec<Point3<f64>>,
+        cells: &[Vec<Vec<usize>>],
+        patches: &[(&str, &str)],
+        patch_of: impl Fn(usize, &[usize]) -> Option<usize>,
+    ) -> Result<PolyMesh> {
+        let bad = |cell: usize, message: String| PolyMeshError::BadCell { cell, message };
+        let mut keyed: Vec<(Vec<usize>, usize, usize)> = Vec::new();
+        for (c, faces) in cells.iter().enumerate() {
+            for (k, f) in faces.iter().enumerate() {
+                if f.len() < 3 || f.iter().any(|&p| p >= points.len()) {
+                    return Err(bad(
+                        c,
+                        format!("face {k} ({f:?}) is not a face of the points"),
+                    ));
+                }
+                let mut key = f.clone();
+                key.sort_unstable();
+                keyed.push((key, c, k));
+            }
+        }
+        keyed.sort_unstable();
+        let mut internal: Vec<(usize, usize, Vec<usize>)> = Vec::new();
+        let mut boundary: Vec<Vec<(usize, Vec<usize>)>> = vec![Vec::new(); patches.len()];
+        let mut i = 0;
+        while i < keyed.len() {
+            let mut j = i + 1;
+            while j < keyed.len() && keyed[j].0 == keyed[i].0 {
+                j += 1;
+            }
+            let (_, c0, k0) = &keyed[i];
+            let f0 = &cells[*c0][*k0];
+            match j - i {
+                1 => {
+                    let Some(p) = patch_of(*c0, f0).filter(|&p| p < patches.len()) else {
+                        return Err(bad(
+                            *c0,
+                            format!("face {k0} ({f0:?}) has no neighbour and is on no patch"),
+                        ));
+                    };
+                    boundary[p].push((*c0, f0.clone()));
+                }
+                2 => {
+                    let (_, c1, k1) = &keyed[i + 1];
+                    let f1 = &cells[*c1][*k1];
+                    let mut rev = f1.clone();
+                    rev.reverse();
+                    let same_cycle = (0..rev.len())
+                        .any(|r| (0..rev.len()).all(|q| rev[(q + r) % rev.len()] == f0[q]));
+                    if c0 == c1 || !same_cycle {
+                        return Err(bad(
+                            *c0.max(c1),
+                            format!(
+                                "face {f0:?} is not the reverse of the face of cell {}",
+                                c0.min(c1)
+                            ),
+                        ));
+                    }
+                    // keyed is sorted by cell within a key: c0 < c1.
+                    internal.push((*c0, *c1, f0.clone()));
+                }
+                n => {
+                    return Err(bad(*c0, format!("face {f0:?} is shared by {n} cells")));
+                }
+            }
+            i = j;
+        }
+        internal.sort_unstable();
+        let n_internal = internal.len();
+        let mut mesh = PolyMesh {
+            points,
+            ..Default::default()
+        };
+        for (o, n, f) in internal {
+            mesh.faces.push(f);
+            mesh.owner.push(o);
+            mesh.neighbour.push(n);
+        }
+        let mut start = n_internal;
+        for (p, mut faces) in boundary.into_iter().enumerate() {
+            faces.sort_unstable();
+            let (name, kind) = patches[p];
+            mesh.boundary.push(PolyPatch {
+                name: name.to_string(),
+                kind: kind.to_string(),
+                n_faces: faces.len(),
+                start_face: start,
+                in_groups: default_groups(kind),
+                extra: Vec::new(),
+            });
+            start += faces.len();
+            for (c, f) in faces {
+                mesh.faces.push(f);
+                mesh.owner.push(c);
+            }
+        }
+        Ok(mesh)
+    }
+
     // ------------------------------------------------------------------
     // Reading
     // ------------------------------------------------------------------
@@ -578,6 +686,59 @@ fn default_groups(kind: &str) -> Vec<String> {
         }
         _ => Vec::new(),
     }
+}
+
+/// The hex mesh with every hexahedron split into six tetrahedra around its
+/// diagonal from node 0 to node 6 (Kuhn's split), as a polyMesh with the
+/// hex mesh's patches: a tet mesh of the same domain, for testing the
+/// polyhedral path on tets. Two hexes split their shared face along the
+/// same diagonal when their node orders agree (every cell of a blockMesh
+/// block with its neighbours); where they do not, the triangles do not
+/// match and [`PolyMesh::from_cells`] names the cell.
+pub fn tets_from_hex(mesh: &HexMesh) -> Result<PolyMesh> {
+    const KUHN: [[usize; 4]; 6] = [
+        [0, 1, 2, 6],
+        [0, 1, 5, 6],
+        [0, 4, 5, 6],
+        [0, 4, 7, 6],
+        [0, 3, 7, 6],
+        [0, 3, 2, 6],
+    ];
+    let mut cells = Vec::with_capacity(6 * mesh.n_cells());
+    for hex in &mesh.cells {
+        for t in KUHN {
+            let mut v = t.map(|l| hex[l]);
+            let x = v.map(|p| mesh.points[p].coords);
+            if (x[1] - x[0]).dot(&(x[2] - x[0]).cross(&(x[3] - x[0]))) < 0.0 {
+                v.swap(1, 2);
+            }
+            let [a, b, c, d] = v;
+            cells.push(vec![
+                vec![a, c, b],
+                vec![a, b, d],
+                vec![a, d, c],
+                vec![b, c, d],
+            ]);
+        }
+    }
+    // The patch of each hex boundary face, by hex.
+    let mut hex_faces: Vec<Vec<(usize, [usize; 4])>> = vec![Vec::new(); mesh.n_cells()];
+    for (p, patch) in mesh.patches.iter().enumerate() {
+        for f in &patch.faces {
+            hex_faces[f.cell].push((p, f.nodes));
+        }
+    }
+    let names: Vec<(&str, &str)> = mesh
+        .patches
+        .iter()
+        .map(|p| (p.name.as_str(), p.kind.as_str()))
+        .collect();
+    PolyMesh::from_cells(mesh.points.clone(), &cells, &names, |tet, tri| {
+        hex_faces[tet / 6]
+            .iter()
+            .find(|(_, q)| tri.iter().all(|p| q.contains(p)))
+            .map(|h| h.0)
+    })
 }
 
 /// The words of an `inGroups` value as text: `1(wall)`, `List<word>
@@ -1565,6 +1726,43 @@ mod tests {
                 "{format}"
             );
         }
+    }
+
+    /// Six tets per hex, conforming (every internal triangle has two
+    /// cells), the patches' areas those of the hex mesh; checkMesh's
+    /// upper-triangular order.
+    #[test]
+    fn tets_from_a_hex_box() {
+        let m = HexMesh::structured_box([3, 2, 2], [0.0; 3], [3.0, 2.0, 2.0]);
+        let t = tets_from_hex(&m).unwrap();
+        assert_eq!(t.n_cells(), 72);
+        t.check(Path::new("tets")).unwrap();
+        // 4 faces per tet, boundary faces once, internal twice.
+        let n_boundary = t.faces.len() - t.n_internal_faces();
+        assert_eq!(4 * 72, 2 * t.n_internal_faces() + n_boundary);
+        assert_eq!(n_boundary, 2 * (2 * 3 * 2 + 2 * 3 * 2 + 2 * 2 * 2));
+        assert!(t.owner.iter().zip(&t.neighbour).all(|(o, n)| o < n));
+        assert!(t
+            .owner
+            .iter()
+            .zip(&t.neighbour)
+            .collect::<Vec<_>>()
+            .windows(2)
+            .all(|w| w[0] <= w[1]));
+        for (tp, hp) in t.boundary.iter().zip(&m.patches) {
+            assert_eq!((&tp.name, tp.n_faces), (&hp.name, 2 * hp.faces.len()));
+        }
+        // Swapping a hex's node order breaks the match of its faces.
+        let mut bad = m.clone();
+        bad.cells[1].rotate_left(4);
+        bad.cells[1] = {
+            let c = bad.cells[1];
+            [c[0], c[3], c[2], c[1], c[4], c[7], c[6], c[5]]
+        };
+        assert!(matches!(
+            tets_from_hex(&bad),
+            Err(PolyMeshError::BadCell { .. })
+        ));
     }
 
     #[test]
