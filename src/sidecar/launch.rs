@@ -692,10 +692,7 @@ pub fn run_openfoam(case: &Path, opts: &OpenFoamOptions) -> Result<OpenFoamSumma
     let out = case.join("fbi/openfoam");
     let mut sidecar = Sidecar::new(case, &control, &out)?;
     if opts.np > 1 {
-        let extent = crate::mesh::locate::CellBins::new(sidecar.mesh())
-            .map_err(SidecarError::from)?
-            .bounds()
-            .extent();
+        let extent = sidecar.cells().bins().bounds().extent();
         ensure_decomposition(case, &mut edits, opts.np, extent)?;
         env.run_utility(case, "decomposePar", &["-force"])?;
     }

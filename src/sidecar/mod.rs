@@ -1,5 +1,6 @@
 //! The OpenFOAM fluid path: exchange protocol with the `fbiMomentumSource`
-//! fvOption, FV cell coupling ([`fv`]), the beam sidecar ([`serve`]) and
+//! fvOption, the mesh's cells ([`cells`]: hexahedra or polyhedra), FV cell
+//! coupling ([`fv`]), the beam sidecar ([`serve`]) and
 //! launching pimpleFoam ([`launch`]). Comparing with the native path is
 //! [`crate::compare`], above both paths.
 //!
@@ -8,6 +9,7 @@
 //! global (undecomposed) cell indices only.
 
 pub mod adapter_peer;
+pub mod cells;
 pub mod exchange;
 mod file;
 pub mod fv;
@@ -18,6 +20,7 @@ pub mod protocol;
 pub mod scene;
 pub mod serve;
 
+pub use cells::FluidCells;
 pub use exchange::{Exchange, ExchangeError, ExchangeParams, MeshInfo, Sources, Velocities};
 pub use link::Mode;
 pub use serve::{ServeSummary, Sidecar, SidecarError};

@@ -33,22 +33,29 @@ use crate::case::{Control, Transport};
 use crate::coupling::config::Algorithm;
 use crate::coupling::{GaussRule, Segmentation};
 use crate::foam::polymesh::{PolyMesh, PolyMeshError};
-use crate::mesh::locate::{CellBins, LocateError};
+use crate::mesh::locate::LocateError;
+use crate::mesh::poly::PolyCellsError;
 use crate::mesh::HexMesh;
 use crate::output::{Monitor, OutputError, PvdSeries};
 
-use super::fv::{cell_coupling, segment_beams, BeamPenalty, CellCoupling, FvError};
+use super::cells::FluidCells;
+use super::fv::{cell_coupling, BeamPenalty, CellCoupling, FvError};
 use super::scene::{BeamScene, SceneError};
 use super::{Exchange, ExchangeError, Velocities};
 
 #[derive(Debug, Error)]
 pub enum SidecarError {
-    #[error("{path}: {source}")]
+    #[error("{}", prefixed(.path, .source))]
     Mesh {
         path: PathBuf,
         source: PolyMeshError,
     },
-    #[error("{path}: cell {cell} is not a hexahedron ({reason}); the sidecar supports hexahedral meshes only (general polyhedra are not supported yet)")]
+    #[error("{path}: {source}")]
+    Cells {
+        path: PathBuf,
+        source: PolyCellsError,
+    },
+    #[error("{path}: cell {cell} is not a hexahedron ({reason}); this step samples fields on hexahedral meshes only (the sidecar itself takes polyhedral meshes)")]
     NotHex {
         path: PathBuf,
         cell: usize,
@@ -100,10 +107,8 @@ pub struct ServeSummary {
 
 /// The sidecar of one case.
 pub struct Sidecar {
-    mesh: HexMesh,
+    cells: FluidCells,
     mesh_path: PathBuf,
-    bins: CellBins,
-    volumes: Vec<f64>,
     scene: Option<BeamScene>,
     rho: f64,
     rule: GaussRule,
@@ -162,16 +167,12 @@ const COLUMNS: [&str; 21] = [
 ];
 
 impl Sidecar {
-    /// Reads the case: `constant/polyMesh` (hexahedra), `constant/beamProperties`
+    /// Reads the case: `constant/polyMesh` (any cells, see [`FluidCells`]), `constant/beamProperties`
     /// (no file: nothing is coupled), `transportProperties` (rho), and
     /// segments the beams at the start. Output goes to `out`.
     pub fn new(case: &Path, control: &Control, out: &Path) -> Result<Sidecar, SidecarError> {
         let mesh_path = case.join("constant/polyMesh");
-        let mesh = load_hex(&mesh_path)?;
-        let bins = CellBins::new(&mesh)?;
-        let volumes = (0..mesh.n_cells())
-            .map(|c| mesh.signed_cell_volume(c))
-            .collect();
+        let cells = FluidCells::read(&mesh_path)?;
         let rho = Transport::read(case)?.rho;
         let scene = match crate::case::beams::read_beam_case(case)? {
             Some(bc) => Some(BeamScene::new(&bc, control.start_time)?),
@@ -191,10 +192,8 @@ impl Sidecar {
         let header_refs: Vec<&str> = header.iter().map(String::as_str).collect();
         let monitor = Monitor::create(out.join("monitor.csv"), &header_refs)?;
         let mut sc = Sidecar {
-            mesh,
+            cells,
             mesh_path,
-            bins,
-            volumes,
             scene,
             rho,
             rule,
@@ -217,8 +216,9 @@ impl Sidecar {
         &self.cc
     }
 
-    pub fn mesh(&self) -> &HexMesh {
-        &self.mesh
+    /// The fluid cells the beams are segmented against.
+    pub fn cells(&self) -> &FluidCells {
+        &self.cells
     }
 
     fn eps(&self) -> f64 {
@@ -232,7 +232,7 @@ impl Sidecar {
             return Ok(());
         };
         self.curves = scene.curves();
-        self.seg = segment_beams(&self.mesh, &self.bins, &self.curves)?;
+        self.seg = self.cells.segment(&self.curves)?;
         self.segmentations += 1;
         self.cc = cell_coupling(&self.seg, &self.curves, &scene.velocities(), &self.rule)?;
         Ok(())
@@ -246,11 +246,11 @@ impl Sidecar {
         mut on_step: impl FnMut(&Velocities),
     ) -> Result<ServeSummary, SidecarError> {
         let n_cells = ex.mesh().n_cells;
-        if n_cells != self.mesh.n_cells() {
+        if n_cells != self.cells.n_cells() {
             let e = SidecarError::MeshMismatch {
                 path: self.mesh_path.clone(),
                 solver: n_cells,
-                sidecar: self.mesh.n_cells(),
+                sidecar: self.cells.n_cells(),
             };
             ex.send_error(&e.to_string());
             return Err(e);
@@ -313,7 +313,7 @@ impl Sidecar {
             start_time,
             end_time: time,
             ranks: ex.mesh().n_ranks,
-            cells: self.mesh.n_cells(),
+            cells: self.cells.n_cells(),
             coupled_cells: self.cc.cells.len(),
             segmentations: self.segmentations,
             wall_seconds: wall.elapsed().as_secs_f64(),
@@ -354,7 +354,7 @@ impl Sidecar {
                 ex.send_cell_request(&self.cc.cells)?;
             }
         }
-        ex.send_sources(&self.cc.sources(&self.volumes, eps, self.rho)?)?;
+        ex.send_sources(&self.cc.sources(self.cells.volumes(), eps, self.rho)?)?;
         Ok(())
     }
 
@@ -436,7 +436,8 @@ impl Sidecar {
 }
 
 /// The hex mesh of a polyMesh directory, with a clear message for
-/// non-hexahedral cells.
+/// non-hexahedral cells (for the steps that sample fields on hex meshes:
+/// `fbi compare`, the benches).
 pub fn load_hex(path: &Path) -> Result<HexMesh, SidecarError> {
     let poly = PolyMesh::read(path).map_err(|source| SidecarError::Mesh {
         path: path.to_path_buf(),
@@ -453,4 +454,15 @@ pub fn load_hex(path: &Path) -> Result<HexMesh, SidecarError> {
             source,
         },
     })
+}
+
+/// A mesh error's message with the polyMesh directory in front, unless the
+/// message names a file in it already.
+fn prefixed(path: &Path, source: &PolyMeshError) -> String {
+    let m = source.to_string();
+    if m.starts_with(&*path.to_string_lossy()) {
+        m
+    } else {
+        format!("{}: {m}", path.display())
+    }
 }
