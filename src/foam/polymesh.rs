@@ -74,6 +74,8 @@ pub enum PolyMeshError {
     Inconsistent { path: PathBuf, message: String },
     #[error("cell {cell} is not a hexahedron: {reason}")]
     NotHex { cell: usize, reason: String },
+    #[error("cell {cell}: {message}")]
+    BadCell { cell: usize, message: String },
     #[error(transparent)]
     Parse(#[from] crate::foam::FoamError),
     #[error(transparent)]
@@ -360,6 +362,112 @@ impl PolyMesh {
         Ok(mesh)
     }
 
+    /// A polyMesh in OpenFOAM's order from cells given by their outward
+    /// faces (point lists), for meshes fbi makes itself ([`tets_from_hex`],
+    /// test meshes). Faces are matched by their point sets: a face of two
+    /// cells is internal (owner the lower index, oriented as that cell
+    /// lists it; the other cell must list it reversed), a face of one cell
+    /// goes to the patch `patch_of(cell, face)` names (an index into
+    /// `patches`, (name, type) pairs). Errors name the cell.
+    pub fn from_cells(
+        points: Vec<Point3<f64>>,
+        cells: &[Vec<Vec<usize>>],
+        patches: &[(&str, &str)],
+        patch_of: impl Fn(usize, &[usize]) -> Option<usize>,
+    ) -> Result<PolyMesh> {
+        let bad = |cell: usize, message: String| PolyMeshError::BadCell { cell, message };
+        let mut keyed: Vec<(Vec<usize>, usize, usize)> = Vec::new();
+        for (c, faces) in cells.iter().enumerate() {
+            for (k, f) in faces.iter().enumerate() {
+                if f.len() < 3 || f.iter().any(|&p| p >= points.len()) {
+                    return Err(bad(
+                        c,
+                        format!("face {k} ({f:?}) is not a face of the points"),
+                    ));
+                }
+                let mut key = f.clone();
+                key.sort_unstable();
+                keyed.push((key, c, k));
+            }
+        }
+        keyed.sort_unstable();
+        let mut internal: Vec<(usize, usize, Vec<usize>)> = Vec::new();
+        let mut boundary: Vec<Vec<(usize, Vec<usize>)>> = vec![Vec::new(); patches.len()];
+        let mut i = 0;
+        while i < keyed.len() {
+            let mut j = i + 1;
+            while j < keyed.len() && keyed[j].0 == keyed[i].0 {
+                j += 1;
+            }
+            let (_, c0, k0) = &keyed[i];
+            let f0 = &cells[*c0][*k0];
+            match j - i {
+                1 => {
+                    let Some(p) = patch_of(*c0, f0).filter(|&p| p < patches.len()) else {
+                        return Err(bad(
+                            *c0,
+                            format!("face {k0} ({f0:?}) has no neighbour and is on no patch"),
+                        ));
+                    };
+                    boundary[p].push((*c0, f0.clone()));
+                }
+                2 => {
+                    let (_, c1, k1) = &keyed[i + 1];
+                    let f1 = &cells[*c1][*k1];
+                    let mut rev = f1.clone();
+                    rev.reverse();
+                    let same_cycle = (0..rev.len())
+                        .any(|r| (0..rev.len()).all(|q| rev[(q + r) % rev.len()] == f0[q]));
+                    if c0 == c1 || !same_cycle {
+                        return Err(bad(
+                            *c0.max(c1),
+                            format!(
+                                "face {f0:?} is not the reverse of the face of cell {}",
+                                c0.min(c1)
+                            ),
+                        ));
+                    }
+                    // keyed is sorted by cell within a key: c0 < c1.
+                    internal.push((*c0, *c1, f0.clone()));
+                }
+                n => {
+                    return Err(bad(*c0, format!("face {f0:?} is shared by {n} cells")));
+                }
+            }
+            i = j;
+        }
+        internal.sort_unstable();
+        let n_internal = internal.len();
+        let mut mesh = PolyMesh {
+            points,
+            ..Default::default()
+        };
+        for (o, n, f) in internal {
+            mesh.faces.push(f);
+            mesh.owner.push(o);
+            mesh.neighbour.push(n);
+        }
+        let mut start = n_internal;
+        for (p, mut faces) in boundary.into_iter().enumerate() {
+            faces.sort_unstable();
+            let (name, kind) = patches[p];
+            mesh.boundary.push(PolyPatch {
+                name: name.to_string(),
+                kind: kind.to_string(),
+                n_faces: faces.len(),
+                start_face: start,
+                in_groups: default_groups(kind),
+                extra: Vec::new(),
+            });
+            start += faces.len();
+            for (c, f) in faces {
+                mesh.faces.push(f);
+                mesh.owner.push(c);
+            }
+        }
+        Ok(mesh)
+    }
+
     // ------------------------------------------------------------------
     // Reading
     // ------------------------------------------------------------------
@@ -578,6 +686,70 @@ fn default_groups(kind: &str) -> Vec<String> {
         }
         _ => Vec::new(),
     }
+}
+
+/// The hex mesh with every hexahedron split into six tetrahedra around its
+/// diagonal from node 0 to node 6 (Kuhn's split), as a polyMesh with the
+/// hex mesh's patches: a tet mesh of the same domain, for testing the
+/// polyhedral path on tets. Two hexes split their shared face along the
+/// same diagonal when their node orders agree (every cell of a blockMesh
+/// block with its neighbours); where they do not, the triangles do not
+/// match and [`PolyMesh::from_cells`] names the cell.
+pub fn tets_from_hex(mesh: &HexMesh) -> Result<PolyMesh> {
+    const KUHN: [[usize; 4]; 6] = [
+        [0, 1, 2, 6],
+        [0, 1, 5, 6],
+        [0, 4, 5, 6],
+        [0, 4, 7, 6],
+        [0, 3, 7, 6],
+        [0, 3, 2, 6],
+    ];
+    let mut cells = Vec::with_capacity(6 * mesh.n_cells());
+    for hex in &mesh.cells {
+        for t in KUHN {
+            let mut v = t.map(|l| hex[l]);
+            let x = v.map(|p| mesh.points[p].coords);
+            if (x[1] - x[0]).dot(&(x[2] - x[0]).cross(&(x[3] - x[0]))) < 0.0 {
+                v.swap(1, 2);
+            }
+            let [a, b, c, d] = v;
+            cells.push(vec![
+                vec![a, c, b],
+                vec![a, b, d],
+                vec![a, d, c],
+                vec![b, c, d],
+            ]);
+        }
+    }
+    // The patch of each hex boundary face, by hex.
+    let mut hex_faces: Vec<Vec<(usize, [usize; 4])>> = vec![Vec::new(); mesh.n_cells()];
+    for (p, patch) in mesh.patches.iter().enumerate() {
+        for f in &patch.faces {
+            hex_faces[f.cell].push((p, f.nodes));
+        }
+    }
+    let names: Vec<(&str, &str)> = mesh
+        .patches
+        .iter()
+        .map(|p| (p.name.as_str(), p.kind.as_str()))
+        .collect();
+    PolyMesh::from_cells(mesh.points.clone(), &cells, &names, |tet, tri| {
+        hex_faces[tet / 6]
+            .iter()
+            .find(|(_, q)| tri.iter().all(|p| q.contains(p)))
+            .map(|h| h.0)
+    })
+}
+
+/// The words of an `inGroups` value as text: `1(wall)`, `List<word>
+/// 2(a b)`, `0()`, `(a b)`.
+fn group_words(v: &str) -> Vec<String> {
+    let v = v.trim();
+    let v = v.strip_prefix("List<word>").unwrap_or(v).trim_start();
+    let v = v.trim_start_matches(|c: char| c.is_ascii_digit()).trim();
+    let v = v.strip_prefix('(').unwrap_or(v);
+    let v = v.strip_suffix(')').unwrap_or(v);
+    v.split_whitespace().map(str::to_string).collect()
 }
 
 /// Reconstructs the OpenFOAM node order of a hex from its 6 outward quads.
@@ -799,6 +971,7 @@ fn read_boundary(f: &FoamFile) -> Result<Vec<PolyPatch>> {
 }
 
 /// The `cellZones` file, if there is one (ASCII; a binary one is skipped).
+/// `faceZones` and `pointZones` are not read: nothing in fbi uses them.
 fn read_cell_zones(dir: &Path) -> Result<Vec<CellZone>> {
     if !dir.join("cellZones").exists() && !dir.join("cellZones.gz").exists() {
         return Ok(Vec::new());
@@ -807,8 +980,11 @@ fn read_cell_zones(dir: &Path) -> Result<Vec<CellZone>> {
         return Ok(Vec::new());
     };
     let t = f.last_list()?;
-    let Token::List(items) = &t.token else {
-        return Err(f.bad(t, "expected a list of zones"));
+    // An empty list (`0()`, `0 ( )`) is read by the numeric fast path.
+    let items = match &t.token {
+        Token::List(items) => items.as_slice(),
+        Token::Numeric(n) if n.is_empty() => &[],
+        _ => return Err(f.bad(t, "expected a list of zones")),
     };
     let mut out = Vec::new();
     let mut it = items.iter();
@@ -1301,11 +1477,7 @@ impl<'a> Scan<'a> {
                     "type" => p.kind = v,
                     "nFaces" => p.n_faces = num(&v, self)?,
                     "startFace" => p.start_face = num(&v, self)?,
-                    "inGroups" => {
-                        let inner = v.trim_start_matches(|c: char| c.is_ascii_digit());
-                        let inner = inner.trim().trim_start_matches('(').trim_end_matches(')');
-                        p.in_groups = inner.split_whitespace().map(str::to_string).collect();
-                    }
+                    "inGroups" => p.in_groups = group_words(&v),
                     _ => p.extra.push((key, v)),
                 }
             }
@@ -1416,6 +1588,181 @@ mod tests {
         let mut s = Scan::new(&bin, &p);
         let h = s.header().unwrap();
         assert_eq!(s.labels(&h).unwrap(), vec![5, 9]);
+    }
+
+    /// A hex box written to a temporary polyMesh directory, for edits of
+    /// single files by the tests below.
+    fn box_dir() -> (tempfile::TempDir, PathBuf, PolyMesh) {
+        let m = HexMesh::structured_box([2, 1, 1], [0.0; 3], [2.0, 1.0, 1.0]);
+        let pm = PolyMesh::from_hex(&m).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("polyMesh");
+        pm.write(&d).unwrap();
+        (dir, d, pm)
+    }
+
+    fn write_mesh_file(dir: &Path, name: &str, format: &str, class: &str, body: &str) {
+        std::fs::write(
+            dir.join(name),
+            format!(
+                "FoamFile\n{{\n    version 2.0;\n    format {format};\n    class {class};\n    \
+                 location \"constant/polyMesh\";\n    object {name};\n}}\n\n{body}\n"
+            ),
+        )
+        .unwrap();
+    }
+
+    /// snappyHexMesh, polyDualMesh and extrudeMesh write empty zone lists
+    /// as `0()`; other writers as `0` and `()` on lines of their own. Both
+    /// read, for all three zone files (regression: "cellZones:18: expected
+    /// a list of zones").
+    #[test]
+    fn empty_zone_lists_read() {
+        for body in ["0()", "0\n(\n)\n", "()"] {
+            let (_t, d, pm) = box_dir();
+            for z in ["cellZones", "faceZones", "pointZones"] {
+                write_mesh_file(&d, z, "ascii", "regIOobject", body);
+            }
+            let back = PolyMesh::read(&d).unwrap_or_else(|e| panic!("{body:?}: {e}"));
+            assert!(back.cell_zones.is_empty());
+            assert_eq!(back.faces, pm.faces);
+        }
+    }
+
+    /// Non-empty zones as snappyHexMesh writes them (cellZones with
+    /// `List<label>`, faceZones with a flipMap); a zone without cells.
+    #[test]
+    fn zone_lists_as_snappy_writes_them_read() {
+        let (_t, d, _) = box_dir();
+        write_mesh_file(
+            &d,
+            "cellZones",
+            "ascii",
+            "regIOobject",
+            "2\n(\nbox\n{\n    type cellZone;\ncellLabels      List<label> 1(1);\n}\n\
+             empty\n{\n    type cellZone;\ncellLabels      List<label> 0();\n}\n)",
+        );
+        write_mesh_file(
+            &d,
+            "faceZones",
+            "ascii",
+            "regIOobject",
+            "1\n(\nmid\n{\n    type faceZone;\nfaceLabels      List<label> 1(0);\n\
+             flipMap         List<bool> 1(0);\n}\n)",
+        );
+        write_mesh_file(&d, "pointZones", "ascii", "regIOobject", "0\n(\n)");
+        let back = PolyMesh::read(&d).unwrap();
+        assert_eq!(
+            back.cell_zones,
+            vec![
+                CellZone {
+                    name: "box".into(),
+                    cells: vec![1]
+                },
+                CellZone {
+                    name: "empty".into(),
+                    cells: vec![]
+                }
+            ]
+        );
+    }
+
+    /// Patch entries other than type/nFaces/startFace: every form of
+    /// `inGroups` OpenFOAM writes, `physicalType`, `transform`,
+    /// `neighbourPatch`, a sub-dictionary; in an ASCII and in a
+    /// binary-headed `boundary` file (whose entries are text either way).
+    #[test]
+    fn boundary_entries_other_than_the_three_read() {
+        for format in ["ascii", "binary"] {
+            let (_t, d, pm) = box_dir();
+            let mut body = format!("{}\n(\n", pm.boundary.len());
+            let extras = [
+                "inGroups 1(wall);\nphysicalType wall;",
+                "inGroups List<word> 2(inflow velocityInlet);\ntransform unknown;",
+                "inGroups 0();\nneighbourPatch other;\nmatchTolerance 0.0001;",
+                "physicalType patch;\ncoupleInfo { sampleMode nearestCell; offset (0 0 0); }",
+            ];
+            for (i, p) in pm.boundary.iter().enumerate() {
+                body += &format!(
+                    "{}\n{{\n type {};\n {}\n nFaces {};\n startFace {};\n}}\n",
+                    p.name,
+                    p.kind,
+                    extras[i % extras.len()],
+                    p.n_faces,
+                    p.start_face
+                );
+            }
+            body += ")";
+            write_mesh_file(&d, "boundary", format, "polyBoundaryMesh", &body);
+            let back = PolyMesh::read(&d).unwrap_or_else(|e| panic!("{format}: {e}"));
+            let b = &back.boundary;
+            assert_eq!(b.len(), pm.boundary.len());
+            for (x, y) in b.iter().zip(&pm.boundary) {
+                assert_eq!(
+                    (&x.name, &x.kind, x.n_faces, x.start_face),
+                    (&y.name, &y.kind, y.n_faces, y.start_face),
+                    "{format}"
+                );
+            }
+            assert_eq!(b[0].in_groups, vec!["wall"], "{format}");
+            assert_eq!(b[1].in_groups, vec!["inflow", "velocityInlet"], "{format}");
+            assert!(b[2].in_groups.is_empty(), "{format}");
+            let extra = |i: usize, k: &str| {
+                b[i].extra
+                    .iter()
+                    .find(|e| e.0 == k)
+                    .map(|e| e.1.clone())
+                    .unwrap_or_else(|| panic!("{format}: patch {i} has no {k}: {:?}", b[i].extra))
+            };
+            assert_eq!(extra(0, "physicalType"), "wall");
+            assert_eq!(extra(1, "transform"), "unknown");
+            assert_eq!(extra(2, "neighbourPatch"), "other");
+            assert!(extra(3, "coupleInfo").contains("nearestCell"));
+            // Written back and read again: the same patches.
+            back.write(&d).unwrap();
+            assert_eq!(
+                PolyMesh::read(&d).unwrap().boundary,
+                back.boundary,
+                "{format}"
+            );
+        }
+    }
+
+    /// Six tets per hex, conforming (every internal triangle has two
+    /// cells), the patches' areas those of the hex mesh; checkMesh's
+    /// upper-triangular order.
+    #[test]
+    fn tets_from_a_hex_box() {
+        let m = HexMesh::structured_box([3, 2, 2], [0.0; 3], [3.0, 2.0, 2.0]);
+        let t = tets_from_hex(&m).unwrap();
+        assert_eq!(t.n_cells(), 72);
+        t.check(Path::new("tets")).unwrap();
+        // 4 faces per tet, boundary faces once, internal twice.
+        let n_boundary = t.faces.len() - t.n_internal_faces();
+        assert_eq!(4 * 72, 2 * t.n_internal_faces() + n_boundary);
+        assert_eq!(n_boundary, 2 * (2 * 3 * 2 + 2 * 3 * 2 + 2 * 2 * 2));
+        assert!(t.owner.iter().zip(&t.neighbour).all(|(o, n)| o < n));
+        assert!(t
+            .owner
+            .iter()
+            .zip(&t.neighbour)
+            .collect::<Vec<_>>()
+            .windows(2)
+            .all(|w| w[0] <= w[1]));
+        for (tp, hp) in t.boundary.iter().zip(&m.patches) {
+            assert_eq!((&tp.name, tp.n_faces), (&hp.name, 2 * hp.faces.len()));
+        }
+        // Swapping a hex's node order breaks the match of its faces.
+        let mut bad = m.clone();
+        bad.cells[1].rotate_left(4);
+        bad.cells[1] = {
+            let c = bad.cells[1];
+            [c[0], c[3], c[2], c[1], c[4], c[7], c[6], c[5]]
+        };
+        assert!(matches!(
+            tets_from_hex(&bad),
+            Err(PolyMeshError::BadCell { .. })
+        ));
     }
 
     #[test]
