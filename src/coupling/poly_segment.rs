@@ -319,23 +319,8 @@ mod tests {
     use crate::mesh::HexMesh;
 
     fn cells_of_hex(m: &HexMesh) -> PolyCells {
-        let topo = m.face_topology().unwrap();
-        let mut faces = Vec::new();
-        let (mut owner, mut neighbour) = (Vec::new(), Vec::new());
-        for f in &topo.internal {
-            faces.push(f.nodes.to_vec());
-            owner.push(f.owner);
-            neighbour.push(f.neighbour);
-        }
-        for &(c, lf) in &topo.boundary {
-            faces.push(
-                crate::mesh::HEX_FACES[lf as usize]
-                    .map(|l| m.cells[c][l])
-                    .to_vec(),
-            );
-            owner.push(c);
-        }
-        PolyCells::new(&m.points, &faces, &owner, &neighbour).unwrap()
+        let p = crate::foam::polymesh::PolyMesh::from_hex(m).unwrap();
+        PolyCells::new(&p.points, &p.faces, &p.owner, &p.neighbour).unwrap()
     }
 
     fn poly_segments<C: Curve>(cells: &PolyCells, curves: &[C]) -> Segmentation {
@@ -472,28 +457,15 @@ mod tests {
             vec![id(0, 2, 1), id(0, 1, 1), id(0, 0, 1), top(0), top(3)],
         ];
         cells_faces.push(coarse);
-        // Face matching by sorted points.
-        let mut map: std::collections::BTreeMap<Vec<usize>, Vec<(usize, Vec<usize>)>> =
-            Default::default();
-        for (c, fs) in cells_faces.iter().enumerate() {
-            for f in fs {
-                let mut k = f.clone();
-                k.sort_unstable();
-                map.entry(k).or_default().push((c, f.clone()));
-            }
-        }
-        let (mut faces, mut owner, mut neighbour) = (Vec::new(), Vec::new(), Vec::new());
-        for v in map.values().filter(|v| v.len() == 2) {
-            faces.push(v[0].1.clone());
-            owner.push(v[0].0);
-            neighbour.push(v[1].0);
-        }
-        for v in map.values().filter(|v| v.len() == 1) {
-            faces.push(v[0].1.clone());
-            owner.push(v[0].0);
-        }
-        let cells = PolyCells::new(&pts, &faces, &owner, &neighbour).unwrap();
-        assert_eq!(neighbour.len(), 8);
+        let m = crate::foam::polymesh::PolyMesh::from_cells(
+            pts,
+            &cells_faces,
+            &[("walls", "wall")],
+            |_, _| Some(0),
+        )
+        .unwrap();
+        let cells = PolyCells::new(&m.points, &m.faces, &m.owner, &m.neighbour).unwrap();
+        assert_eq!(m.neighbour.len(), 8);
         let total: f64 = cells.volumes().iter().sum();
         assert!((total - 1.5).abs() < 1e-14, "{total}");
         let lines = [

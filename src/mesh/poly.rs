@@ -209,10 +209,6 @@ impl PolyCells {
         self.volumes.len()
     }
 
-    pub fn n_faces(&self) -> usize {
-        self.face_centres.len()
-    }
-
     /// Cell volumes as OpenFOAM computes them.
     pub fn volumes(&self) -> &[f64] {
         &self.volumes
@@ -224,13 +220,8 @@ impl PolyCells {
         self.centres[cell]
     }
 
-    /// The bounding box of a cell's points (a true bound of the cell: the
-    /// fan centres lie in the faces' convex hulls).
-    pub fn cell_box(&self, cell: usize) -> &Aabb {
-        &self.boxes[cell]
-    }
-
-    /// Bins over the cell boxes.
+    /// Bins over the cell boxes (the boxes of the cells' points, true
+    /// bounds: the fan centres lie in the faces' convex hulls).
     pub fn bins(&self, params: BinParams) -> Result<CellBins, LocateError> {
         CellBins::from_cell_boxes(self.boxes.clone(), params)
     }
@@ -242,14 +233,6 @@ impl PolyCells {
             .map(|cf| cf.face)
     }
 
-    /// Whether `cell` is the owner of `face` (the face's orientation then
-    /// points out of the cell).
-    pub fn owns(&self, cell: usize, face: usize) -> bool {
-        self.cell_faces[self.cell_start[cell]..self.cell_start[cell + 1]]
-            .iter()
-            .any(|cf| cf.face == face && cf.owned)
-    }
-
     fn points_of(&self, face: usize) -> &[usize] {
         &self.face_points[self.face_start[face]..self.face_start[face + 1]]
     }
@@ -257,11 +240,6 @@ impl PolyCells {
     /// The bounding box of a face.
     pub fn face_box(&self, face: usize) -> Aabb {
         Aabb::from_points(self.points_of(face).iter().map(|&p| &self.points[p]))
-    }
-
-    /// The fan centre of a face (OpenFOAM's face centre).
-    pub fn face_centre(&self, face: usize) -> Vector3<f64> {
-        self.face_centres[face]
     }
 
     /// Calls `f` with the triangles of a face, oriented as the face (from
@@ -452,7 +430,7 @@ mod tests {
 
     /// Cells of a hex mesh through its faces (OpenFOAM's face order is not
     /// needed here: any owner/neighbour split with outward owner faces).
-    pub(crate) fn cells_of_hex(m: &HexMesh) -> PolyCells {
+    fn cells_of_hex(m: &HexMesh) -> PolyCells {
         let topo = m.face_topology().unwrap();
         let mut faces = Vec::new();
         let (mut owner, mut neighbour) = (Vec::new(), Vec::new());
