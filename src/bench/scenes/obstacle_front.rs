@@ -55,7 +55,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::openfoam::openfoam_unavailable;
-use super::process::{run_child, tail, ChildRun};
+use super::process::{run_child, ChildRun};
 use crate::beam::config::GeometryConfig;
 use crate::bench::{bench_dir, load_average};
 use crate::case::{read_beam_case, Transport};
@@ -338,14 +338,7 @@ struct Cost {
 
 impl Cost {
     fn add(&mut self, r: &ChildRun) -> anyhow::Result<()> {
-        anyhow::ensure!(
-            r.exit_code == Some(0),
-            "{} failed ({:?}); last lines of {}:\n{}",
-            r.command,
-            r.exit_code,
-            r.stderr.display(),
-            tail(&r.stderr, 20)
-        );
+        r.ensure_success()?;
         self.wall += r.wall_seconds;
         self.cpu += r.cpu_seconds;
         self.peak = self.peak.max(r.peak_bytes());

@@ -9,7 +9,7 @@ use anyhow::Context;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use super::process::{run_child, tail, ChildRun, ProcessPeak};
+use super::process::{run_child, ChildRun, ProcessPeak};
 use super::{line_l2, line_x, LINE_SAMPLES};
 use crate::compare::{openfoam_times, sample_cell_field};
 use crate::output::csv::MonitorTable;
@@ -54,14 +54,7 @@ pub fn run_openfoam_child(
         c.arg("--end-time").arg(t.to_string());
     }
     let r = run_child(&mut c, &case.join("log.fbi"))?;
-    anyhow::ensure!(
-        r.exit_code == Some(0),
-        "{} failed ({:?}); last lines of {}:\n{}",
-        r.command,
-        r.exit_code,
-        r.stderr.display(),
-        tail(&r.stderr, 20)
-    );
+    r.ensure_success()?;
     Ok(r)
 }
 

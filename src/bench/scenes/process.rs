@@ -74,6 +74,20 @@ impl ChildRun {
     pub fn peak_bytes(&self) -> u64 {
         self.peak_sum_bytes
     }
+
+    /// An error naming the command, its exit and the last lines of its
+    /// stderr unless it exited 0.
+    pub fn ensure_success(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            self.exit_code == Some(0),
+            "{} failed ({:?}); last lines of {}:\n{}",
+            self.command,
+            self.exit_code,
+            self.stderr.display(),
+            tail(&self.stderr, 20)
+        );
+        Ok(())
+    }
 }
 
 /// Runs `cmd` to its end with stdout and stderr in `log.out` / `log.err`

@@ -26,7 +26,7 @@ use anyhow::Context;
 use serde::Serialize;
 
 use super::openfoam::{block_mesh, openfoam_unavailable, run_openfoam_child, step_walls};
-use super::process::{run_child, tail, ChildRun, ProcessPeak};
+use super::process::{run_child, ChildRun, ProcessPeak};
 use crate::bench::{bench_dir, load_average};
 use crate::case::Control;
 use crate::report::{Cell, Check, Report, Table};
@@ -171,14 +171,7 @@ pub fn step_cost(fbi: &Path, case: &Path, p: &StepCostParams) -> anyhow::Result<
         .arg("--end-time")
         .arg(end(p.native_steps).to_string());
     let run = run_child(&mut c, &native_case.join("log.fbi"))?;
-    anyhow::ensure!(
-        run.exit_code == Some(0),
-        "{} failed ({:?}); last lines of {}:\n{}",
-        run.command,
-        run.exit_code,
-        run.stderr.display(),
-        tail(&run.stderr, 20)
-    );
+    run.ensure_success()?;
     let native = path_cost(
         "native",
         &run,
