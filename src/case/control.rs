@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use super::entries::{at, dimensioned_scalar, positive, read_dict, scalar, scalar_or, value_error, word};
-use crate::foam::FoamError;
+use super::entries::{at, dimensioned_scalar, positive, read_dict, scalar, scalar_or, switch_or, value_error, word};
+use crate::foam::{Dict, FoamError};
 
 /// When results are written.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -20,8 +20,34 @@ pub enum WriteControl {
 pub struct Control {
     pub start_time: f64,
     pub end_time: f64,
+    /// The fixed step, or the first step with [`Control::adaptive`].
     pub delta_t: f64,
     pub write: WriteControl,
+    /// `adjustTimeStep yes`: error-controlled steps (native fluid path);
+    /// None (`adjustTimeStep no`, the default) steps by `deltaT`.
+    pub adaptive: Option<AdaptiveControl>,
+}
+
+/// The controlDict entries of `adjustTimeStep yes`. `maxCo` and
+/// `maxDeltaT` are OpenFOAM's names; `timeErrorTolerance` is fbi's (pimpleFoam
+/// ignores it, and with `adjustTimeStep yes` steps by `maxCo` alone, default 1).
+/// At least one of `timeErrorTolerance` and `maxCo` must be given.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdaptiveControl {
+    /// `timeErrorTolerance`: the largest accepted estimate of a step's local
+    /// time error, absolute, in the max norm over the velocity components
+    /// of the nodes without Dirichlet data (the case's velocity unit, m/s).
+    /// Absolute, not relative to max |u|, so that a flow starting from rest
+    /// is not forced into tiny steps. None: no error control (steps grow
+    /// to the Courant limit).
+    pub tolerance: Option<f64>,
+    /// `maxCo`: the largest Courant number at the start of a step, OpenFOAM's
+    /// cell Courant number 0.5 dt sum_f |u_f . S_f| / V with u_f the mean of
+    /// the face's four nodal velocities. None: no limit (an upper bound
+    /// only, unlike pimpleFoam where it also sets the step).
+    pub max_courant: Option<f64>,
+    /// `maxDeltaT`: the largest step. Default unbounded.
+    pub max_delta_t: f64,
 }
 
 impl Control {
@@ -52,7 +78,8 @@ impl Control {
                 ))
             }
         };
-        Ok(Control { start_time, end_time, delta_t, write })
+        let adaptive = read_adaptive(&file, &d)?;
+        Ok(Control { start_time, end_time, delta_t, write, adaptive })
     }
 
     /// Number of time steps from start to end (the last one may be shortened
@@ -71,6 +98,30 @@ impl Control {
             }
         }
     }
+}
+
+/// `adjustTimeStep` and the entries it enables. Without `adjustTimeStep
+/// yes` the entries are not read (OpenFOAM does not read them either).
+fn read_adaptive(file: &Path, d: &Dict) -> Result<Option<AdaptiveControl>, FoamError> {
+    if !switch_or(file, d, "adjustTimeStep", false)? {
+        return Ok(None);
+    }
+    let optional = |key: &str| match d.get(key) {
+        Some(_) => positive(file, d, key).map(Some),
+        None => Ok(None),
+    };
+    let tolerance = optional("timeErrorTolerance")?;
+    let max_courant = optional("maxCo")?;
+    let max_delta_t = optional("maxDeltaT")?.unwrap_or(f64::INFINITY);
+    if tolerance.is_none() && max_courant.is_none() {
+        return Err(value_error(
+            file,
+            d,
+            "adjustTimeStep",
+            "adjustTimeStep yes needs timeErrorTolerance (fbi's local time error per step, m/s) or maxCo",
+        ));
+    }
+    Ok(Some(AdaptiveControl { tolerance, max_courant, max_delta_t }))
 }
 
 /// The one-step-theta parameter from `ddtSchemes default` in fvSchemes:
@@ -158,6 +209,41 @@ mod tests {
         assert_eq!(read_theta(dir.path()).unwrap(), Some(0.5));
         let t = Transport::read(dir.path()).unwrap();
         assert_eq!((t.nu, t.rho), (0.004, 1.0));
+    }
+
+    #[test]
+    fn reads_adaptive_time_step_entries() {
+        let base = "endTime 1;\ndeltaT 1e-3;\nwriteInterval 1;\n";
+        let read = |extra: &str| {
+            let dir = case_with(&[("system/controlDict", &format!("{base}{extra}"))]);
+            Control::read(dir.path())
+        };
+        assert_eq!(read("").unwrap().adaptive, None);
+        // Not read without adjustTimeStep yes, as in OpenFOAM.
+        assert_eq!(read("adjustTimeStep no;\nmaxCo -1;").unwrap().adaptive, None);
+        let a = read("adjustTimeStep yes;\ntimeErrorTolerance 1e-4;").unwrap().adaptive.unwrap();
+        assert_eq!((a.tolerance, a.max_courant, a.max_delta_t), (Some(1e-4), None, f64::INFINITY));
+        let a = read("adjustTimeStep on;\nmaxCo 0.5;\nmaxDeltaT 0.01;").unwrap().adaptive.unwrap();
+        assert_eq!((a.tolerance, a.max_courant, a.max_delta_t), (None, Some(0.5), 0.01));
+    }
+
+    #[test]
+    fn bad_adaptive_entries_name_file_line_and_key() {
+        let base = "endTime 1;\ndeltaT 1e-3;\nwriteInterval 1;\n";
+        let err = |extra: &str| {
+            let dir = case_with(&[("system/controlDict", &format!("{base}{extra}"))]);
+            Control::read(dir.path()).unwrap_err().to_string()
+        };
+        for (extra, expect) in [
+            ("adjustTimeStep maybe;", "controlDict:4:1: adjustTimeStep: expected yes or no, found word 'maybe'"),
+            ("adjustTimeStep yes;", "controlDict:4:1: adjustTimeStep: adjustTimeStep yes needs timeErrorTolerance"),
+            ("adjustTimeStep yes;\ntimeErrorTolerance 0;", "controlDict:5:1: timeErrorTolerance: must be positive, found 0"),
+            ("adjustTimeStep yes;\ntimeErrorTolerance 1e-4;\nmaxCo abc;", "controlDict:6:1: maxCo: expected a number, found word 'abc'"),
+            ("adjustTimeStep yes;\nmaxCo 1;\nmaxDeltaT -2;", "controlDict:6:1: maxDeltaT: must be positive, found -2"),
+        ] {
+            let e = err(extra);
+            assert!(e.contains(expect), "{extra}: {e}");
+        }
     }
 
     #[test]

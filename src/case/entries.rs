@@ -55,6 +55,18 @@ pub fn positive(file: &Path, dict: &Dict, key: &str) -> Result<f64, FoamError> {
     Ok(x)
 }
 
+/// An OpenFOAM `Switch` (yes/no, on/off, true/false, y/n, none), or
+/// `default` when the entry is absent.
+pub fn switch_or(file: &Path, dict: &Dict, key: &str, default: bool) -> Result<bool, FoamError> {
+    if dict.get(key).is_none() {
+        return Ok(default);
+    }
+    let t = single(file, dict, key)?;
+    t.as_word()
+        .and_then(crate::foam::truth)
+        .ok_or_else(|| value_error(file, dict, key, format!("expected yes or no, found {}", t.describe())))
+}
+
 /// A word entry.
 pub fn word<'a>(file: &Path, dict: &'a Dict, key: &str) -> Result<&'a str, FoamError> {
     let t = single(file, dict, key)?;

@@ -34,6 +34,8 @@ use std::path::Path;
 pub use de::{from_dict, from_sub_dict};
 pub use dict::{Dict, Entry, FoamFile, NumList, NumShape, Span, Tok, Token, Value};
 pub use error::FoamError;
+/// OpenFOAM's `Switch` reading of a word (yes/no, on/off, true/false, ...).
+pub(crate) use expr::truth;
 pub use field::{read_vol_field, Dimensions, FieldData, FieldValue, PatchField, VolField};
 pub use parser::{find_header, parse_bytes, parse_bytes_lenient, parse_header, ParseOptions};
 pub use write::{header, write_dict, write_file, write_foam_file};
