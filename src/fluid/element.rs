@@ -19,7 +19,8 @@
 //! Stabilisation parameters (Franca & Frey 1992 / Barrenechea & Valentin
 //! 2002 in the form of Wall's thesis 1999 and 4C's
 //! `Franca_Barrenechea_Valentin_Frey_Wall`), with `nu = mu/rho`, `m_k = 1/3`
-//! (linear elements), reaction `sigma = 1/(theta dt)` (0 when steady), the
+//! (linear elements), reaction `sigma = 1/(theta dt)` (0 when steady, and
+//! with [`KernelParams::tau_dt`] off), the
 //! element length `h = (6 V_e / pi)^{1/3}` (diameter of the sphere of the
 //! element's volume) and |u| at the Gauss point:
 //!
@@ -56,6 +57,9 @@ pub(crate) struct KernelParams {
     /// The convective term rho (u . grad) u (else unsteady Stokes: the
     /// equations are linear, SUPG vanishes and tau uses |u| = 0).
     pub convection: bool,
+    /// The reaction 1/(theta dt) in tau_M (see the module doc); off makes
+    /// the spatial discretisation independent of the step.
+    pub tau_dt: bool,
 }
 
 /// Nodal data of one element, dof order `4 a + c`.
@@ -301,7 +305,7 @@ pub(crate) fn element_kernel_with(
     }
     let shape = N.with(|n| *n);
     let h = geo.h;
-    let sigma = if p.inv_dt > 0.0 {
+    let sigma = if p.inv_dt > 0.0 && p.tau_dt {
         p.inv_dt / p.theta
     } else {
         0.0
@@ -464,6 +468,7 @@ mod tests {
             grad_div: true,
             newton: true,
             convection: true,
+            tau_dt: true,
         };
         let e = sample_element();
         let mut r0 = [0.0; 32];
@@ -503,6 +508,7 @@ mod tests {
             grad_div: false,
             newton: true,
             convection: true,
+            tau_dt: true,
         };
         let e = sample_element();
         let mut r0 = [0.0; 32];

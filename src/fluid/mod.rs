@@ -57,7 +57,7 @@ pub use linear::{
 pub use settings::NativeFluidSettings;
 pub use solver::{
     BodyForce, CouplingHook, CouplingTerms, FluidParams, FluidSolver, FluidState, HookContext,
-    JacobianUpdate, NewtonParams, NoCoupling, Stabilisation, StepProfile, StepStats,
+    JacobianUpdate, NewtonParams, NoCoupling, PastStates, Stabilisation, StepProfile, StepStats,
 };
 
 /// Errors of the native fluid.

@@ -5,6 +5,7 @@
 //! nativeFluid
 //! {
 //!     convection  off;    // unsteady Stokes: one linear solve per step
+//!     tauDeltaT   on;     // the step in tau_M (off: tau independent of dt)
 //!     blockPreconditioner // of the FGMRES solver of large systems
 //!     {
 //!         velocity        chebyshev;  // jacobi | chebyshev | ilu0 | amg
@@ -35,6 +36,12 @@ pub struct NativeFluidSettings {
     /// per step ([`FluidParams::convection`]).
     #[serde(default = "yes")]
     pub convection: bool,
+    /// The time step in the stabilisation parameter tau_M (`on`/`off`).
+    /// Default on; off makes the spatial discretisation independent of the
+    /// step ([`Stabilisation::tau_dt`](super::Stabilisation::tau_dt) says
+    /// why that matters for error-controlled steps).
+    #[serde(default = "yes", rename = "tauDeltaT")]
+    pub tau_delta_t: bool,
     /// The block preconditioner of block-preconditioned FGMRES
     /// ([`FluidParams::block_preconditioner`]), the solver of systems above
     /// [`AUTO_DIRECT_MAX_UNKNOWNS`](super::linear::AUTO_DIRECT_MAX_UNKNOWNS)
@@ -51,6 +58,7 @@ impl Default for NativeFluidSettings {
     fn default() -> Self {
         NativeFluidSettings {
             convection: true,
+            tau_delta_t: true,
             block_preconditioner: BlockPreconditioner::default(),
         }
     }
@@ -74,6 +82,7 @@ impl NativeFluidSettings {
     /// Applies the settings to solver parameters.
     pub fn apply(&self, params: &mut FluidParams) {
         params.convection = self.convection;
+        params.stabilisation.tau_dt = self.tau_delta_t;
         params.block_preconditioner = self.block_preconditioner;
     }
 }
@@ -93,7 +102,11 @@ mod tests {
     fn reads_convection_switch_and_refuses_unknown_keys() {
         let d = case_with("solvers { }\nnativeFluid\n{\n    convection off;\n}\n");
         let s = NativeFluidSettings::read(d.path()).unwrap();
-        assert!(!s.convection);
+        assert!(!s.convection && s.tau_delta_t);
+        let d = case_with("nativeFluid\n{\n    tauDeltaT off;\n}\n");
+        let mut p = FluidParams::default();
+        NativeFluidSettings::read(d.path()).unwrap().apply(&mut p);
+        assert!(!p.stabilisation.tau_dt && p.convection);
         let d = case_with("solvers { }\n");
         assert_eq!(
             NativeFluidSettings::read(d.path()).unwrap(),

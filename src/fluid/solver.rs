@@ -41,6 +41,7 @@ use rayon::prelude::*;
 // support (history, reuse reset) live in their own files.
 mod boundary;
 mod restart;
+mod time_step;
 
 pub(crate) use boundary::face_normal_weights;
 use boundary::Boundary;
@@ -75,6 +76,14 @@ pub struct Stabilisation {
     pub pspg: bool,
     /// Grad-div (least-squares incompressibility) term.
     pub grad_div: bool,
+    /// The time step in tau_M (its reaction 1/(theta dt); `element`'s
+    /// module doc). Default true. With it, tau_M is about theta dt once
+    /// dt < h^2 / (12 nu) and h / (2 |u|), so the spatial discretisation
+    /// changes with the step: a run at dt / 4 is not the same semi-discrete
+    /// problem, and the local time error estimate (which sees the time
+    /// integration only) misses the difference. Off (4C's "wo_dt" tau,
+    /// Hsu et al. 2010) makes the semi-discrete problem independent of dt.
+    pub tau_dt: bool,
 }
 
 impl Default for Stabilisation {
@@ -83,6 +92,7 @@ impl Default for Stabilisation {
             supg: true,
             pspg: true,
             grad_div: true,
+            tau_dt: true,
         }
     }
 }
@@ -270,6 +280,11 @@ pub struct StepStats {
     pub linear_solver: &'static str,
     /// Time and counts per stage.
     pub profile: StepProfile,
+    /// The estimated local time error of the step (m/s, max norm over the
+    /// velocities without Dirichlet data; [`FluidSolver::time_error_order`]
+    /// and the `time_step` module say how); None without enough accepted
+    /// states before the step, and for steady solves.
+    pub time_error: Option<f64>,
 }
 
 /// Where the time of one step (or, summed with [`StepProfile::add`], of a
@@ -511,43 +526,59 @@ struct Iterate {
     terms: CouplingTerms,
 }
 
-/// Accepted states before the current one, for the extrapolated Newton
-/// start (updated per accepted step).
+/// The accepted states before the current one and the steps that left
+/// them: what the extrapolated Newton start and the local time error
+/// estimate's predictor need (updated per accepted step, in restart files).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PastStates {
+    /// The accepted state before the last accepted step, and that step's dt.
+    pub previous: Option<(Vec<f64>, f64)>,
+    /// The one before `previous`, and the step from it to `previous`.
+    pub older: Option<(Vec<f64>, f64)>,
+}
+
+/// [`PastStates`] and their recent values (updated per accepted step).
 #[derive(Default)]
 struct NewtonHistory {
-    /// The accepted state before the last accepted step and that step's dt.
-    previous: Option<(Vec<f64>, f64)>,
-    /// `previous` of the last few accepted states, keyed by their (step,
-    /// time): a restored state of this run gets its extrapolation back, so
-    /// repeating a step reproduces it.
-    recent: Vec<(usize, f64, Vec<f64>, f64)>,
+    past: PastStates,
+    /// `past` of the last few accepted states, keyed by their (step, time):
+    /// a restored state of this run gets its history back, so repeating a
+    /// step reproduces it.
+    recent: Vec<(usize, f64, PastStates)>,
 }
 
 impl NewtonHistory {
-    /// `dofs`, the state before a step of `dt`, becomes `previous`.
+    /// `dofs`, the state before a step of `dt`, becomes `previous`; the
+    /// former `previous` becomes `older` (buffers are recycled).
     fn remember(&mut self, dofs: &[f64], dt: f64) {
-        let mut prev = self.previous.take().map(|p| p.0).unwrap_or_default();
-        prev.clear();
-        prev.extend_from_slice(dofs);
-        self.previous = Some((prev, dt));
+        let mut buf = self.past.older.take().map(|p| p.0).unwrap_or_default();
+        buf.clear();
+        buf.extend_from_slice(dofs);
+        self.past.older = self.past.previous.replace((buf, dt));
     }
 
-    /// Files `previous` under the newly accepted (step, time).
+    /// Forgets the states before the current one (a new initial condition).
+    fn clear(&mut self) {
+        self.past = PastStates::default();
+    }
+
+    /// Files `past` under the newly accepted (step, time).
     fn record(&mut self, step: usize, time: f64) {
-        if let Some((prev, dt)) = &self.previous {
+        if self.past.previous.is_some() {
             if self.recent.len() >= 3 {
                 self.recent.remove(0);
             }
-            self.recent.push((step, time, prev.clone(), *dt));
+            self.recent.push((step, time, self.past.clone()));
         }
     }
 
-    /// The `previous` filed under (step, time), if any.
-    fn lookup(&self, step: usize, time: f64) -> Option<(Vec<f64>, f64)> {
+    /// The `past` filed under (step, time), if any.
+    fn lookup(&self, step: usize, time: f64) -> PastStates {
         self.recent
             .iter()
             .find(|h| h.0 == step && h.1 == time)
-            .map(|h| (h.2.clone(), h.3))
+            .map(|h| h.2.clone())
+            .unwrap_or_default()
     }
 }
 
@@ -805,7 +836,7 @@ impl FluidSolver {
             });
         }
         self.iterate.trial.copy_from_slice(&state.dofs);
-        self.history.previous = self.history.lookup(state.step, state.time);
+        self.history.past = self.history.lookup(state.step, state.time);
         self.state = state;
         Ok(())
     }
@@ -841,7 +872,7 @@ impl FluidSolver {
             self.state.dofs[4 * n..4 * n + 3].copy_from_slice(u.as_slice());
         }
         self.iterate.trial.copy_from_slice(&self.state.dofs);
-        self.history.previous = None;
+        self.history.clear();
     }
 
     /// Sets the accepted pressure from a field.
@@ -850,7 +881,7 @@ impl FluidSolver {
             self.state.dofs[4 * n + 3] = f(x);
         }
         self.iterate.trial.copy_from_slice(&self.state.dofs);
-        self.history.previous = None;
+        self.history.clear();
     }
 
     /// Flux `int u . n dA` through a patch (outward normal), accepted state.
@@ -900,14 +931,14 @@ impl FluidSolver {
         }
         let t_new = self.state.time + dt;
         let kp = self.kernel_params(1.0 / dt, self.params.theta);
-        self.newton(t_new, self.state.time, dt, kp, hook)
+        let mut stats = self.newton(t_new, self.state.time, dt, kp, hook)?;
+        stats.time_error = self.time_error_estimate(dt);
+        Ok(stats)
     }
 
     /// Accepts the trial state of the last [`solve_step`](Self::solve_step).
     pub fn accept_step(&mut self, dt: f64) {
-        if self.params.newton.extrapolate {
-            self.history.remember(&self.state.dofs, dt);
-        }
+        self.history.remember(&self.state.dofs, dt);
         self.jacobian.age += 1;
         self.state.dofs.copy_from_slice(&self.iterate.trial);
         self.state.time += dt;
@@ -920,9 +951,7 @@ impl FluidSolver {
     pub fn solve_steady(&mut self, hook: &mut dyn CouplingHook) -> Result<StepStats, FluidError> {
         let t = self.state.time;
         let kp = self.kernel_params(0.0, 1.0);
-        let saved = self.history.previous.take();
         let stats = self.newton(t, t, f64::INFINITY, kp, hook);
-        self.history.previous = saved;
         let stats = stats?;
         self.state.dofs.copy_from_slice(&self.iterate.trial);
         Ok(stats)
@@ -940,6 +969,7 @@ impl FluidSolver {
             grad_div: s.grad_div,
             newton: true,
             convection: self.params.convection,
+            tau_dt: s.tau_dt,
         }
     }
 
@@ -1015,7 +1045,7 @@ impl FluidSolver {
         if !self.params.newton.extrapolate || !dt.is_finite() {
             return;
         }
-        if let Some((prev, dt_prev)) = &self.history.previous {
+        if let Some((prev, dt_prev)) = &self.history.past.previous {
             let w = dt / dt_prev;
             self.iterate
                 .trial

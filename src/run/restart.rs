@@ -5,8 +5,9 @@
 //! [`crate::output::restart`]: full binary precision) holds
 //!
 //! - fluid: the accepted nodal (u, v, w, p), time and step count, and the
-//!   extrapolation history when the Newton start uses one (one-step-theta
-//!   needs nothing else: its old-time terms come from the accepted state);
+//!   two accepted states before it with their steps (the extrapolated
+//!   Newton start and the time error predictor; one-step-theta needs
+//!   nothing else: its old-time terms come from the accepted state);
 //! - prescribed flow: its time;
 //! - beams: positions, velocities, accelerations and generalized-alpha
 //!   auxiliary accelerations, nodal rotations and the Simo–Reissner
@@ -33,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use super::scene::{Scene, SceneKind};
 use crate::beam::sr::GpRotState;
 use crate::beam::BeamState;
-use crate::fluid::FluidState;
+use crate::fluid::{FluidState, PastStates};
 use crate::output::{read_restart, read_restart_meta, write_restart, Arrays};
 
 /// Version of the restart layout (the arrays below).
@@ -153,8 +154,11 @@ pub fn write(
         let st = f.solver.state();
         arrays.push(("fluid.clock".into(), vec![st.time, st.step as f64]));
         arrays.push(("fluid.dofs".into(), st.dofs.clone()));
-        if let Some((p, dt)) = f.solver.history() {
-            arrays.push(("fluid.history".into(), [&[dt], p].concat()));
+        let past = f.solver.history();
+        for (name, h) in [("fluid.history", &past.previous), ("fluid.history_older", &past.older)] {
+            if let Some((p, dt)) = h {
+                arrays.push((name.into(), [&[*dt], p.as_slice()].concat()));
+            }
         }
     }
     if let Some(f) = &scene.flow {
@@ -328,14 +332,20 @@ pub fn load(path: &Path, scene: &mut Scene, delta_t: f64) -> anyhow::Result<Rest
                 step: clock[1] as usize,
                 dofs: a.require("fluid.dofs", f.solver.n_dofs())?.to_vec(),
             };
-            let history = match a.get("fluid.history") {
-                Some(_) => {
-                    let h = a.require("fluid.history", f.solver.n_dofs() + 1)?;
-                    Some((h[1..].to_vec(), h[0]))
+            let past_state = |name: &str| -> anyhow::Result<Option<(Vec<f64>, f64)>> {
+                match a.get(name) {
+                    Some(_) => {
+                        let h = a.require(name, f.solver.n_dofs() + 1)?;
+                        Ok(Some((h[1..].to_vec(), h[0])))
+                    }
+                    None => Ok(None),
                 }
-                None => None,
             };
-            Some((state, history))
+            let past = PastStates {
+                previous: past_state("fluid.history")?,
+                older: past_state("fluid.history_older")?,
+            };
+            Some((state, past))
         }
         None => None,
     };

@@ -39,6 +39,8 @@ pub(super) struct Boundary {
     bc_patch: Vec<String>,
     /// Dirichlet nodes and the index of the BC that fixes them.
     fixed: Vec<(usize, usize)>,
+    /// Per node: its velocity is Dirichlet data (one of `fixed`).
+    dirichlet: Vec<bool>,
     slip: Vec<SlipNode>,
     /// Per traction BC: (bc index, nodal integrals of N n over its faces).
     traction: Vec<(usize, NodalVectors)>,
@@ -63,14 +65,24 @@ impl Boundary {
         let slip = slip_nodes(mesh, &bc_of_patch, &bc_list, &role);
         let traction = traction_weights(mesh, &bc_of_patch, &bc_list);
         let pressure_ref = pressure_reference(mesh, bcs.pressure_reference, &bc_list)?;
+        let mut dirichlet = vec![false; mesh.n_points()];
+        for &(n, _) in &fixed {
+            dirichlet[n] = true;
+        }
         Ok(Boundary {
             bcs: bc_list,
             bc_patch: bcs.patches.iter().map(|p| p.patch.clone()).collect(),
             fixed,
+            dirichlet,
             slip,
             traction,
             pressure_ref,
         })
+    }
+
+    /// Per node: whether its velocity is Dirichlet data.
+    pub(super) fn dirichlet(&self) -> &[bool] {
+        &self.dirichlet
     }
 
     /// Puts the boundary data at `t` into the trial state: Dirichlet

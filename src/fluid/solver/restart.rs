@@ -1,29 +1,26 @@
 //! What a restart needs from the solver beyond its accepted state: the
-//! extrapolation history, and a reset of everything a step reuses from the
-//! steps before it (the lagged Jacobian, factorisations, the block
-//! preconditioner), after which the next step runs exactly as a freshly
-//! built solver's would.
+//! states before it (extrapolated Newton start, time error predictor), and
+//! a reset of everything a step reuses from the steps before it (the
+//! lagged Jacobian, factorisations, the block preconditioner), after which
+//! the next step runs exactly as a freshly built solver's would.
 
-use super::{FluidError, FluidSolver, FluidState};
+use super::{FluidError, FluidSolver, FluidState, PastStates};
 
 impl FluidSolver {
-    /// The accepted state before the last accepted step and that step's dt
-    /// (kept only with [`NewtonParams::extrapolate`](super::NewtonParams)).
-    pub fn history(&self) -> Option<(&[f64], f64)> {
-        self.history
-            .previous
-            .as_ref()
-            .map(|(p, dt)| (p.as_slice(), *dt))
+    /// The accepted states before the current one and the steps between
+    /// them (for restart files and for undoing a rejected step).
+    pub fn history(&self) -> &PastStates {
+        &self.history.past
     }
 
-    /// Replaces the accepted state and the extrapolation history (restart);
-    /// checks both sizes.
+    /// Replaces the accepted state and the states before it (restart,
+    /// undoing a rejected step); checks every size.
     pub fn restore_with_history(
         &mut self,
         state: FluidState,
-        history: Option<(Vec<f64>, f64)>,
+        past: PastStates,
     ) -> Result<(), FluidError> {
-        if let Some((p, _)) = &history {
+        for (p, _) in past.previous.iter().chain(&past.older) {
             if p.len() != self.n_dofs() {
                 return Err(FluidError::StateSize {
                     expected: self.n_dofs(),
@@ -32,7 +29,7 @@ impl FluidSolver {
             }
         }
         self.restore(state)?;
-        self.history.previous = history;
+        self.history.past = past;
         Ok(())
     }
 
