@@ -88,6 +88,17 @@ impl Control {
         ((self.end_time - self.start_time) / self.delta_t).round().max(0.0) as u64
     }
 
+    /// The first write time after `t` of a `runTime` schedule (start time
+    /// plus a whole number of intervals); None for `timeStep` writes.
+    pub fn next_write_time(&self, t: f64) -> Option<f64> {
+        let WriteControl::RunTime(dt_w) = self.write else {
+            return None;
+        };
+        let k = ((t - self.start_time) / dt_w).floor();
+        // The division may round across a write time either way.
+        (0..3).map(|j| self.start_time + (k + j as f64) * dt_w).find(|&w| w > t)
+    }
+
     /// Whether step number `step` (1-based, at time `t`) is a write time.
     pub fn is_write_step(&self, step: u64, t: f64) -> bool {
         match self.write {
@@ -206,6 +217,10 @@ mod tests {
         let c = Control::read(dir.path()).unwrap();
         assert_eq!(c.n_steps(), 500);
         assert!(c.is_write_step(50, 0.05) && !c.is_write_step(51, 0.051));
+        assert_eq!(c.next_write_time(0.0), Some(0.05));
+        assert_eq!(c.next_write_time(0.05), Some(0.1));
+        assert_eq!(c.next_write_time(0.1 + 0.05 + 0.05), Some(0.05 + 4.0 * 0.05));
+        assert_eq!(c.next_write_time(0.07), Some(0.1));
         assert_eq!(read_theta(dir.path()).unwrap(), Some(0.5));
         let t = Transport::read(dir.path()).unwrap();
         assert_eq!((t.nu, t.rho), (0.004, 1.0));

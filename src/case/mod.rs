@@ -10,5 +10,5 @@ pub mod entries;
 pub mod fluid_bcs;
 
 pub use beams::{read_beam_case, read_beam_properties, BeamCase};
-pub use control::{read_theta, Control, Transport, WriteControl};
+pub use control::{read_theta, AdaptiveControl, Control, Transport, WriteControl};
 pub use fluid_bcs::read_fluid_bcs;
