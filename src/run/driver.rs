@@ -33,7 +33,8 @@ use super::error::{LastGood, RunError, StepFailure};
 use super::profile::{peak_memory_bytes, Profile};
 use super::restart::{self, RestartAt};
 use super::scene::{Scene, SceneKind};
-use crate::beam::config::{Analysis, MonitorSample};
+use super::stepping::{Failed, Stepping};
+use crate::beam::config::MonitorSample;
 use crate::coupling::CouplingStepReport;
 use crate::fluid::StepStats;
 use crate::output::{write_beams_vtu, write_fluid_vtu};
@@ -91,10 +92,14 @@ pub struct RunSummary {
 
 /// What one step produced, for the monitor row.
 #[derive(Clone, Debug, Default)]
-struct StepRecord {
-    time: f64,
+pub(super) struct StepRecord {
+    pub(super) time: f64,
     step: u64,
-    fluid: Option<StepStats>,
+    /// The step's size.
+    pub(super) dt: f64,
+    /// Adaptive steps: attempts rejected (or failed) before this one.
+    pub(super) rejected: usize,
+    pub(super) fluid: Option<StepStats>,
     beam_iterations: usize,
     /// Beam solves (or kinematic updates) in the step.
     beam_solves: usize,
@@ -121,8 +126,11 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
     if run.summary.restarted_from.is_none() {
         run.write_start(&scene)?;
     }
-    let mut progress = Progress::new(opts.progress, run.first_step, run.n_steps);
-    for step in run.first_step + 1..=run.n_steps {
+    let last = run.stepping.last_step(run.first_step, current_time(&scene));
+    let mut progress = Progress::new(opts.progress, run.first_step, last);
+    let mut step = run.first_step;
+    while !run.stepping.finished(step, current_time(&scene)) {
+        step += 1;
         run.step(&mut scene, step, &mut progress)?;
         if run.summary.interrupted.is_some() {
             break;
@@ -136,8 +144,7 @@ pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSumma
 /// appends to, its tallies. The scene it advances stays with the caller.
 struct Run {
     out: PathBuf,
-    dt: f64,
-    n_steps: u64,
+    stepping: Stepping,
     /// The step the loop starts after (0, or the restart file's).
     first_step: u64,
     monitor: Monitor,
@@ -158,16 +165,16 @@ impl Run {
         let out = case.join("fbi/native");
         std::fs::create_dir_all(&out)
             .with_context(|| format!("cannot create {}", out.display()))?;
-        let (dt, n_steps) = time_steps(scene, opts)?;
+        let mut stepping = Stepping::of(scene, opts)?;
         for w in setup_warnings(scene) {
             eprintln!("fbi: warning: {w}");
         }
         let header = columns(scene, &StepRecord::default());
         let names: Vec<&str> = header.iter().map(|c| c.0.as_str()).collect();
-        let prof = initial_profile(scene);
+        let prof = initial_profile(scene, &stepping);
         let (first_step, restarted_from, replayed, monitor, pvd) = match opts.restart {
             Some(at) => {
-                let r = resume(&out, at, scene, dt, n_steps)?;
+                let r = resume(&out, at, scene, &mut stepping)?;
                 let monitor = Monitor::resume(out.join("monitor.csv"), &names, r.time)?;
                 let pvd = PvdSeries::resume(out.join("run.pvd"), r.time)?;
                 (r.step, Some(r.time), r.replayed, monitor, pvd)
@@ -206,8 +213,7 @@ impl Run {
         };
         Ok(Run {
             out,
-            dt,
-            n_steps,
+            stepping,
             first_step,
             monitor,
             pvd,
@@ -222,7 +228,7 @@ impl Run {
     fn write_start(&mut self, scene: &Scene) -> anyhow::Result<()> {
         let t_out = Instant::now();
         write_step(&self.out, &mut self.pvd, scene, 0, self.summary.end_time)?;
-        restart::write(&self.out, scene, 0, self.summary.end_time, self.dt, true)?;
+        restart::write(&self.out, scene, 0, self.summary.end_time, self.stepping.sizes(), true)?;
         self.prof.output.seconds += t_out.elapsed().as_secs_f64();
         self.prof.output.writes += 1;
         self.summary.written += 1;
@@ -244,7 +250,7 @@ impl Run {
         let t_out = Instant::now();
         let stop = stop_signal();
         let scheduled = is_write_step(scene, step, rec.time);
-        let write = stop.is_some() || scheduled || step == self.n_steps;
+        let write = stop.is_some() || scheduled || self.stepping.finished(step, rec.time);
         if write {
             write_step(&self.out, &mut self.pvd, scene, step, rec.time)?;
             self.summary.written += 1;
@@ -263,7 +269,8 @@ impl Run {
             self.write_restart(scene, step, rec.time, scheduled)?;
         }
         accumulate(&mut self.prof, &rec);
-        progress.step(step, self.n_steps, &rec);
+        self.prof.time_steps.accepted(rec.dt);
+        progress.step(step, self.stepping.last_step(step, rec.time), &rec);
         self.summary.steps = step;
         self.summary.end_time = rec.time;
         if stop.is_some() {
@@ -272,18 +279,19 @@ impl Run {
         Ok(())
     }
 
-    /// Advances the scene by one step; a failed step writes the last good
-    /// state and becomes [`RunError::StepFailed`].
+    /// Advances the scene by one step (adaptive: with its rejected
+    /// attempts, whose work goes to the profile); a failed step writes the
+    /// last good state and becomes [`RunError::StepFailed`].
     fn advance_step(
-        &self,
+        &mut self,
         scene: &mut Scene,
         step: u64,
         progress: &Progress,
     ) -> anyhow::Result<StepRecord> {
         let t_old = current_time(scene);
-        let mut rec = match advance(scene, self.dt) {
+        let taken = match self.stepping.take_step(scene) {
             Ok(r) => r,
-            Err(e) => {
+            Err(Failed { failure, dt }) => {
                 progress.bar.finish_and_clear();
                 let last_good = match write_last_good(&self.out, scene) {
                     Ok(files) => LastGood::Written { files },
@@ -292,14 +300,18 @@ impl Run {
                 return Err(RunError::StepFailed {
                     case: scene.case.clone(),
                     step,
-                    time: t_old + self.dt,
-                    failure: e,
+                    time: t_old + dt,
+                    failure,
                     last_good_time: t_old,
                     last_good,
                 }
                 .into());
             }
         };
+        for r in &taken.rejected {
+            accumulate_rejected(&mut self.prof, r);
+        }
+        let mut rec = taken.rec;
         rec.step = step;
         rec.time = current_time(scene);
         Ok(rec)
@@ -352,7 +364,7 @@ impl Run {
         scheduled: bool,
     ) -> anyhow::Result<()> {
         let t = Instant::now();
-        restart::write(&self.out, scene, step, time, self.dt, scheduled)?;
+        restart::write(&self.out, scene, step, time, self.stepping.sizes(), scheduled)?;
         if let (true, Some(f)) = (scheduled, scene.fluid.as_mut()) {
             f.solver.forget_reuse();
         }
@@ -433,18 +445,25 @@ fn resume(
     out: &Path,
     at: RestartAt,
     scene: &mut Scene,
-    dt: f64,
-    n_steps: u64,
+    stepping: &mut Stepping,
 ) -> anyhow::Result<Resumed> {
     let (path, target) = restart::find(out, at)?;
-    anyhow::ensure!(
-        target.step <= n_steps,
-        "{}: t = {} is after the end time of this run (step {} > {n_steps})",
-        path.display(),
-        target.time,
-        target.step
-    );
-    restart::check(&path, &target, scene, dt)?;
+    match stepping {
+        Stepping::Fixed { n_steps, .. } => anyhow::ensure!(
+            target.step <= *n_steps,
+            "{}: t = {} is after the end time of this run (step {} > {n_steps})",
+            path.display(),
+            target.time,
+            target.step
+        ),
+        Stepping::Adaptive { end_time, .. } => anyhow::ensure!(
+            target.time <= *end_time,
+            "{}: t = {} is after the end time of this run ({end_time})",
+            path.display(),
+            target.time
+        ),
+    }
+    restart::check(&path, &target, scene, stepping.sizes())?;
     let files = restart::list(out)?;
     let base = match target.fresh_solver {
         true => path.clone(),
@@ -460,15 +479,18 @@ fn resume(
                 )
             })?,
     };
-    let from = restart::load(&base, scene, dt)?;
+    let from = restart::load(&base, scene, stepping.sizes())?;
+    stepping.restore_controller(from.step_control_dt);
     for step in from.step + 1..=target.step {
-        advance(scene, dt).map_err(|failure| RunError::ReplayFailed {
-            case: scene.case.clone(),
-            step,
-            from: base.clone(),
-            to: path.clone(),
-            failure,
-        })?;
+        stepping
+            .take_step(scene)
+            .map_err(|Failed { failure, .. }| RunError::ReplayFailed {
+                case: scene.case.clone(),
+                step,
+                from: base.clone(),
+                to: path.clone(),
+                failure,
+            })?;
         // As the uninterrupted run did (should a scheduled file be missing).
         if let (true, Some(f)) = (
             is_write_step(scene, step, current_time(scene)),
@@ -477,6 +499,19 @@ fn resume(
             f.solver.forget_reuse();
         }
     }
+    // Adaptive steps from the scheduled time reach the file's time only if
+    // the run that wrote it stepped as this one does (not the end of a
+    // shorter run, which landed on its own end time).
+    anyhow::ensure!(
+        !stepping.is_adaptive() || current_time(scene).to_bits() == target.time.to_bits(),
+        "{}: the adaptive steps of this run from t = {} do not pass t = {} (reached t = {} after {} steps): \
+         it was the end of a run to another end time; restart from a write time",
+        path.display(),
+        from.time,
+        target.time,
+        current_time(scene),
+        target.step - from.step
+    );
     // Restart files after this time belong to the discarded future.
     for (p, later) in files {
         if later.step > target.step {
@@ -522,9 +557,10 @@ fn stop_signal() -> Option<i32> {
 }
 
 /// The profile's fixed facts: fluid mode and solver, algorithm, whether the
-/// beams' motion is prescribed.
-fn initial_profile(scene: &Scene) -> Profile {
+/// beams' motion is prescribed, whether steps are adaptive.
+fn initial_profile(scene: &Scene, stepping: &Stepping) -> Profile {
     let mut p = Profile::default();
+    p.time_steps.adaptive = stepping.is_adaptive();
     p.fluid.mode = match (&scene.fluid, &scene.flow) {
         (Some(f), _) => {
             p.fluid.linear_solver = f.solver.linear_solver_name().into();
@@ -562,6 +598,8 @@ fn accumulate(p: &mut Profile, r: &StepRecord) {
         q.assembly_seconds += f.assembly_seconds;
         q.setup_seconds += f.setup_seconds;
         q.solve_seconds += f.solve_seconds;
+        q.jacobian_assemblies += f.profile.jacobian_assemblies as u64;
+        q.preconditioner_builds += f.profile.preconditioner_builds as u64;
         if q.linear_solver.is_empty() {
             q.linear_solver = f.linear_solver.into();
         }
@@ -590,28 +628,16 @@ fn accumulate(p: &mut Profile, r: &StepRecord) {
     p.output.monitor_seconds += r.t_monitor;
 }
 
-/// Step size and number of steps of the scene.
-fn time_steps(scene: &Scene, opts: &RunOptions) -> anyhow::Result<(f64, u64)> {
-    if let Some(f) = &scene.fluid {
-        return Ok((f.control.delta_t, f.control.n_steps()));
-    }
-    if let Some(f) = &scene.flow {
-        return Ok((f.control.delta_t, f.control.n_steps()));
-    }
-    let b = scene
-        .beams
-        .as_ref()
-        .context("a scene without fluid has beams")?;
-    let (h, end) = match b.model.analysis {
-        Analysis::Static { steps, end_time } => (end_time / steps as f64, end_time),
-        Analysis::Dynamic { dt, end_time } => (dt, end_time),
-    };
-    let end = opts.end_time.unwrap_or(end);
-    let t0 = b.model.system.state().time;
-    Ok((h, ((end - t0) / h).round().max(0.0) as u64))
+/// Adds a rejected attempt of an adaptive step to the profile: its work
+/// counts as any step's, and it is counted as rejected.
+fn accumulate_rejected(p: &mut Profile, r: &StepRecord) {
+    accumulate(p, r);
+    p.time_steps.rejected += 1;
+    p.time_steps.rejected_seconds += r.t_fluid + r.t_beam;
 }
 
-fn current_time(scene: &Scene) -> f64 {
+/// The time of the scene's accepted state.
+pub(super) fn current_time(scene: &Scene) -> f64 {
     match (&scene.fluid, &scene.flow, &scene.beams) {
         (Some(f), _, _) => f.solver.time(),
         (None, Some(f), _) => f.flow.time(),
@@ -621,7 +647,7 @@ fn current_time(scene: &Scene) -> f64 {
 }
 
 /// One step of the scene.
-fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, StepFailure> {
+pub(super) fn advance(scene: &mut Scene, dt: f64) -> Result<StepRecord, StepFailure> {
     let mut rec = StepRecord::default();
     match scene.kind {
         SceneKind::Fluid => {
@@ -733,8 +759,18 @@ fn setup_warnings(scene: &Scene) -> Vec<String> {
 /// The monitor row of a record as (column, value); the names depend only
 /// on the scene.
 fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
-    let mut c: Vec<(String, f64)> = vec![("time".into(), r.time), ("step".into(), r.step as f64)];
+    let mut c: Vec<(String, f64)> = vec![
+        ("time".into(), r.time),
+        ("step".into(), r.step as f64),
+        ("dt".into(), r.dt),
+    ];
     let push = |c: &mut Vec<(String, f64)>, n: &str, v: f64| c.push((n.to_string(), v));
+    if scene.fluid.is_some() {
+        // NaN: no estimate (the first steps; a fixed-step run estimates too).
+        let e = r.fluid.as_ref().and_then(|s| s.time_error);
+        push(&mut c, "time_error_estimate", e.unwrap_or(f64::NAN));
+        push(&mut c, "rejected_steps", r.rejected as f64);
+    }
     if let Some(f) = &scene.fluid {
         let max_u = if r.step > 0 {
             max_norm(&f.solver.velocities())
@@ -915,7 +951,10 @@ fn write_last_good(out: &Path, scene: &Scene) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 fn progress_message(r: &StepRecord) -> String {
-    let mut s = format!("t = {:.4e}", r.time);
+    let mut s = format!("t = {:.4e}, dt = {:.3e}", r.time, r.dt);
+    if r.rejected > 0 {
+        s += &format!(" ({} rejected)", r.rejected);
+    }
     if let Some(f) = &r.fluid {
         s += &format!(", Newton {}", f.newton_iterations);
     }

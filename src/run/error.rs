@@ -52,6 +52,11 @@ pub enum StepFailure {
     Fluid(FluidError),
     Beam(BeamError),
     Coupled(StepError),
+    /// Adaptive steps: the step's local time error estimate exceeded the
+    /// tolerance (`adjustTimeStep yes`; the step is redone smaller).
+    TimeError { estimate: f64, tolerance: f64, dt: f64 },
+    /// Adaptive steps: every attempt of the step was rejected or failed.
+    Rejected { attempts: usize, last: Box<StepFailure> },
 }
 
 impl std::fmt::Display for StepFailure {
@@ -67,6 +72,13 @@ impl std::fmt::Display for StepFailure {
             StepFailure::Beam(e) => beam(f, e),
             StepFailure::Coupled(StepError::Beam(e)) => beam(f, e),
             StepFailure::Coupled(e) => write!(f, "{e}"),
+            StepFailure::TimeError { estimate, tolerance, dt } => write!(
+                f,
+                "local time error estimate {estimate:e} above timeErrorTolerance {tolerance:e} at dt = {dt:e}"
+            ),
+            StepFailure::Rejected { attempts, last } => {
+                write!(f, "adjustTimeStep: {attempts} attempts rejected or failed; the last: {last}")
+            }
         }
     }
 }

@@ -20,6 +20,7 @@ pub mod prescribed;
 pub mod profile;
 pub mod restart;
 pub mod scene;
+mod stepping;
 pub mod timestep;
 
 pub use driver::{install_stop_handler, run_scene, RunOptions, RunSummary};

@@ -37,6 +37,10 @@ pub struct FluidProfile {
     /// Factorization / preconditioner set-up.
     pub setup_seconds: f64,
     pub solve_seconds: f64,
+    /// Jacobian assemblies and preconditioner (factorisation) builds: a
+    /// change of dt forces both.
+    pub jacobian_assemblies: u64,
+    pub preconditioner_builds: u64,
     /// Whole fluid stage (solve or evaluation), including the parts above.
     pub seconds: f64,
 }
@@ -94,6 +98,26 @@ pub struct OutputProfile {
     pub monitor_seconds: f64,
 }
 
+/// The time steps: their sizes and, with `adjustTimeStep yes`, the
+/// rejected attempts (whose work is counted in the stages too).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TimeStepProfile {
+    pub adaptive: bool,
+    pub rejected: u64,
+    /// Fluid and beam seconds of the rejected attempts.
+    pub rejected_seconds: f64,
+    /// Smallest and largest accepted step.
+    pub dt_range: Option<(f64, f64)>,
+}
+
+impl TimeStepProfile {
+    /// Records an accepted step of size dt.
+    pub fn accepted(&mut self, dt: f64) {
+        let r = self.dt_range.get_or_insert((dt, dt));
+        *r = (r.0.min(dt), r.1.max(dt));
+    }
+}
+
 /// A run's profile.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Profile {
@@ -105,6 +129,7 @@ pub struct Profile {
     pub coupling: CouplingProfile,
     pub beams: BeamProfile,
     pub output: OutputProfile,
+    pub time_steps: TimeStepProfile,
     /// VmHWM of the process at the end of the run (bytes), when readable.
     pub peak_memory_bytes: Option<u64>,
 }
@@ -153,7 +178,10 @@ impl Profile {
                 rows.push((
                     "fluid: linear set-up".into(),
                     f.setup_seconds,
-                    f.linear_solver.clone(),
+                    format!(
+                        "{}: {} builds, {} Jacobian assemblies",
+                        f.linear_solver, f.preconditioner_builds, f.jacobian_assemblies
+                    ),
                 ));
                 rows.push((
                     "fluid: linear solves".into(),
@@ -235,6 +263,21 @@ impl Profile {
             ),
         ));
         rows.push(("monitors".into(), o.monitor_seconds, String::new()));
+        let ts = &self.time_steps;
+        if let Some((lo, hi)) = ts.dt_range {
+            rows.push((
+                "time steps (rejected: in the above)".into(),
+                ts.rejected_seconds,
+                format!(
+                    "dt {lo:.3e}..{hi:.3e}{}",
+                    if ts.adaptive {
+                        format!(" (adaptive), {} rejected (their seconds)", ts.rejected)
+                    } else {
+                        String::new()
+                    }
+                ),
+            ));
+        }
         rows.push(("other".into(), self.other_seconds(), String::new()));
         let mut s = format!(
             "profile: {} steps, {:.3} s wall, peak memory {}\n",

@@ -21,8 +21,12 @@
 //! in the uninterrupted run as in the restarted one, so that both continue
 //! identically; other written times (the step a signal stopped at) are
 //! reached from the scheduled one before them by recomputing the steps in
-//! between ([`RestartMeta::fresh_solver`]). Invariant: a file is written atomically and checked
-//! against the case (kind, mesh, beams, deltaT) before anything is restored.
+//! between ([`RestartMeta::fresh_solver`]). With `adjustTimeStep yes` the
+//! header also holds the step-size controller's dt
+//! ([`RestartMeta::step_control_dt`]); the estimate's predictor needs only
+//! the fluid's past states above. Invariant: a file is written atomically
+//! and checked against the case (kind, mesh, beams, deltaT, stepping)
+//! before anything is restored.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -83,6 +87,16 @@ pub struct BeamsSize {
     pub gauss_points: usize,
 }
 
+/// The step sizes a restart file records and is checked against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepSizes {
+    /// controlDict's deltaT (the fixed step, or the first adaptive one).
+    pub delta_t: f64,
+    /// `adjustTimeStep yes`: the step-size controller's dt
+    /// ([`StepControl::dt`](super::timestep::StepControl::dt)).
+    pub controller_dt: Option<f64>,
+}
+
 /// The header of a restart file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RestartMeta {
@@ -93,6 +107,10 @@ pub struct RestartMeta {
     pub step: u64,
     pub time: f64,
     pub delta_t: f64,
+    /// `adjustTimeStep yes`: the controller's dt after this step (a
+    /// restarted run plans its next step from it); None for fixed steps.
+    #[serde(default)]
+    pub step_control_dt: Option<f64>,
     /// The state is at a scheduled write time (or the start), where the
     /// fluid solver forgets what it reuses between steps, or the scene has
     /// no fluid solver: a run continued from here is the uninterrupted one.
@@ -112,13 +130,14 @@ fn file_name(step: u64) -> String {
     format!("step_{step:06}.fbr")
 }
 
-fn meta(scene: &Scene, step: u64, time: f64, delta_t: f64, fresh_solver: bool) -> RestartMeta {
+fn meta(scene: &Scene, step: u64, time: f64, sizes: StepSizes, fresh_solver: bool) -> RestartMeta {
     RestartMeta {
         version: VERSION,
         kind: scene.kind,
         step,
         time,
-        delta_t,
+        delta_t: sizes.delta_t,
+        step_control_dt: sizes.controller_dt,
         fresh_solver: fresh_solver || scene.fluid.is_none(),
         mesh: scene.fluid_mesh().map(|m| MeshSize {
             points: m.n_points(),
@@ -145,7 +164,7 @@ pub fn write(
     scene: &Scene,
     step: u64,
     time: f64,
-    delta_t: f64,
+    sizes: StepSizes,
     scheduled: bool,
 ) -> anyhow::Result<PathBuf> {
     let path = restart_dir(out).join(file_name(step));
@@ -200,7 +219,7 @@ pub fn write(
         .iter()
         .map(|(n, v)| (n.as_str(), v.as_slice()))
         .collect();
-    write_restart(&path, &meta(scene, step, time, delta_t, scheduled), &refs)?;
+    write_restart(&path, &meta(scene, step, time, sizes, scheduled), &refs)?;
     Ok(path)
 }
 
@@ -269,9 +288,11 @@ pub fn read(path: &Path) -> anyhow::Result<(RestartMeta, Arrays)> {
 }
 
 /// Checks a restart file's header against the built scene: kind, mesh
-/// size, beam model size, deltaT.
-pub fn check(path: &Path, m: &RestartMeta, scene: &Scene, delta_t: f64) -> anyhow::Result<()> {
-    let here = meta(scene, m.step, m.time, delta_t, m.fresh_solver);
+/// size, beam model size, deltaT, and that a file of adaptive steps is not
+/// continued with fixed ones (their step counts differ).
+pub fn check(path: &Path, m: &RestartMeta, scene: &Scene, sizes: StepSizes) -> anyhow::Result<()> {
+    let delta_t = sizes.delta_t;
+    let here = meta(scene, m.step, m.time, sizes, m.fresh_solver);
     let file = path.display();
     anyhow::ensure!(
         m.kind == here.kind,
@@ -313,16 +334,20 @@ pub fn check(path: &Path, m: &RestartMeta, scene: &Scene, delta_t: f64) -> anyho
         "{file}: written with deltaT {}, the case has deltaT {delta_t}; a restart continues with the time step it was written with",
         m.delta_t
     );
+    anyhow::ensure!(
+        m.step_control_dt.is_none() || sizes.controller_dt.is_some(),
+        "{file}: written by a run with adjustTimeStep yes, the case has adjustTimeStep no; a restart continues with the stepping it was written with"
+    );
     Ok(())
 }
 
 /// Checks a restart file against the built scene and restores the scene's
 /// state from it (nothing is changed when a check fails).
-pub fn load(path: &Path, scene: &mut Scene, delta_t: f64) -> anyhow::Result<RestartMeta> {
+pub fn load(path: &Path, scene: &mut Scene, sizes: StepSizes) -> anyhow::Result<RestartMeta> {
     let (m, a) = read(path)?;
-    check(path, &m, scene, delta_t)?;
+    check(path, &m, scene, sizes)?;
     let file = path.display();
-    let here = meta(scene, m.step, m.time, delta_t, m.fresh_solver);
+    let here = meta(scene, m.step, m.time, sizes, m.fresh_solver);
     // Read and check everything before anything is restored.
     let fluid = match &scene.fluid {
         Some(f) => {

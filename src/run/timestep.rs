@@ -278,4 +278,67 @@ mod tests {
         assert_eq!(c.judge(1e-3, None), Verdict::Accept);
         assert_eq!(c.dt(), 1e-3);
     }
+
+    /// The ramped channel of the fluid's estimate test (12 x 4 x 4, Re 100,
+    /// inflow 0.5 (1 - cos(10 pi t)), tau_M without the step, so that a
+    /// smaller step solves the same semi-discrete problem).
+    fn channel(theta: f64) -> crate::fluid::FluidSolver {
+        use crate::fluid::{FluidBcs, FluidParams, FluidSolver, Stabilisation, TimeFunction, VelocityBc};
+        let mesh = crate::mesh::HexMesh::structured_box([12, 4, 4], [0.0; 3], [3.0, 1.0, 1.0]);
+        let ramp = TimeFunction::expression("0.5*(1-cos(10*pi*t))").unwrap();
+        let bcs = FluidBcs::default()
+            .with("xmin", VelocityBc::scaled([1.0, 0.0, 0.0], &ramp))
+            .with("xmax", VelocityBc::ZeroTraction)
+            .with("ymin", VelocityBc::NoSlip)
+            .with("ymax", VelocityBc::NoSlip)
+            .with("zmin", VelocityBc::NoSlip)
+            .with("zmax", VelocityBc::NoSlip);
+        let stabilisation = Stabilisation { tau_dt: false, ..Default::default() };
+        let params = FluidParams { rho: 1.0, mu: 0.01, theta, stabilisation, ..Default::default() };
+        FluidSolver::new(mesh, params, bcs).unwrap()
+    }
+
+    /// Max velocity difference of two runs of the channel.
+    fn max_diff(a: &crate::fluid::FluidSolver, b: &crate::fluid::FluidSolver) -> f64 {
+        let (a, b) = (&a.state().dofs, &b.state().dofs);
+        (0..a.len()).filter(|i| i % 4 != 3).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max)
+    }
+
+    /// The channel from rest to t = 0.15 (the ramp and after) with
+    /// adaptive steps from deltaT 1e-3: the velocity error at the end
+    /// against fixed steps of 1e-4 falls as the tolerance falls, for
+    /// backward Euler and Crank–Nicolson, and every step lands on 0.15.
+    #[test]
+    fn global_error_falls_with_the_tolerance() {
+        let t_end = 0.15;
+        for theta in [1.0, 0.5] {
+            let mut reference = channel(theta);
+            for _ in 0..1500 {
+                reference.step(1e-4).unwrap();
+            }
+            let mut last = (f64::INFINITY, 0usize);
+            for tol in [1e-2, 1e-3, 1e-4] {
+                let mut s = channel(theta);
+                let mut c = control(Some(tol), None, f64::INFINITY);
+                c.order = s.time_error_order();
+                let (mut steps, mut rejected) = (0, 0);
+                while s.time() < t_end {
+                    let dt = c.plan(s.time(), t_end, s.courant_rate());
+                    let st = s.solve_step(dt, &mut crate::fluid::NoCoupling).unwrap();
+                    match c.judge(dt, st.time_error) {
+                        Verdict::Accept => {
+                            s.accept_step(dt);
+                            steps += 1;
+                        }
+                        Verdict::Reject => rejected += 1,
+                    }
+                }
+                assert_eq!(s.time(), t_end);
+                let e = max_diff(&s, &reference);
+                eprintln!("theta {theta}, tolerance {tol:e}: {steps} steps, {rejected} rejected, error {e:.3e}");
+                assert!(e < last.0 && steps > last.1, "theta {theta}, tolerance {tol:e}: error {e:e}, {steps} steps; before {last:?}");
+                last = (e, steps);
+            }
+        }
+    }
 }

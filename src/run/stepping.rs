@@ -1,0 +1,224 @@
+//! How the time loop sizes and takes its steps: `deltaT` every step
+//! (`adjustTimeStep no`, the default), or error-controlled
+//! ([`super::timestep`]) with rejected steps redone.
+//!
+//! An adaptive step, in order: the controller plans dt (limits, landing on
+//! the next write or end time); the scene's step-to-step state is copied
+//! ([`Snapshot`]: the fluid's accepted state and past states, the beams'
+//! state, the coupler and the coupling algorithm's history); the step is
+//! taken; the controller judges its estimate. A rejected step, and a step
+//! whose solver failed, is undone from the copy and redone with the
+//! smaller dt, at most [`ControllerParams::max_rejections`] times. The
+//! fixed path is the driver's step as before, bit for bit.
+//!
+//! Adaptive steps need the native fluid's estimate: fluid and coupled
+//! scenes. A prescribed flow (no fluid solve) refuses `adjustTimeStep
+//! yes`; beams-only cases step by their own analysis. Coupled beams take
+//! the fluid's dt in every step (generalized-alpha uses the step's dt in
+//! all its coefficients and keeps no dt-dependent data between steps; a
+//! dynamic analysis' `dt` must still equal `deltaT`, the first step).
+
+use super::driver::{advance, current_time, StepRecord};
+use super::error::StepFailure;
+use super::restart::StepSizes;
+use super::scene::{Scene, SceneKind};
+use super::timestep::{ControllerParams, StepControl, Verdict};
+use super::RunOptions;
+use crate::beam::config::Analysis;
+use crate::beam::BeamState;
+use crate::coupling::{Coupler, CouplingStepper};
+use crate::fluid::{FluidState, PastStates};
+
+/// The step sizing of a run.
+pub(super) enum Stepping {
+    /// `deltaT` every step, `n_steps` steps from the start time.
+    Fixed { dt: f64, n_steps: u64 },
+    /// Error-controlled steps to `end_time`, starting with `first_dt`
+    /// (controlDict's deltaT).
+    Adaptive {
+        control: StepControl,
+        first_dt: f64,
+        end_time: f64,
+    },
+}
+
+/// A step that was taken: its record (with dt and the rejections before
+/// it) and the records of the rejected attempts (their work counts).
+pub(super) struct Taken {
+    pub rec: StepRecord,
+    pub rejected: Vec<StepRecord>,
+}
+
+/// A step that could not be taken: the failure and the dt last tried.
+pub(super) struct Failed {
+    pub failure: StepFailure,
+    pub dt: f64,
+}
+
+impl Stepping {
+    /// The stepping of a built scene: controlDict's (`adjustTimeStep`), or
+    /// the beams' own analysis in a beams-only case.
+    pub(super) fn of(scene: &Scene, opts: &RunOptions) -> anyhow::Result<Stepping> {
+        if let Some(f) = &scene.fluid {
+            let c = &f.control;
+            return Ok(match c.adaptive {
+                None => Stepping::Fixed { dt: c.delta_t, n_steps: c.n_steps() },
+                Some(settings) => Stepping::Adaptive {
+                    control: StepControl::new(settings, ControllerParams::default(), f.solver.time_error_order(), c.delta_t),
+                    first_dt: c.delta_t,
+                    end_time: c.end_time,
+                },
+            });
+        }
+        if let Some(f) = &scene.flow {
+            anyhow::ensure!(
+                f.control.adaptive.is_none(),
+                "{}: adjustTimeStep yes needs the native fluid's time error estimate; a prescribed flow is not solved (set adjustTimeStep no)",
+                scene.case.join("system/controlDict").display()
+            );
+            return Ok(Stepping::Fixed { dt: f.control.delta_t, n_steps: f.control.n_steps() });
+        }
+        let b = scene.beams.as_ref().ok_or_else(|| anyhow::anyhow!("a scene without fluid has beams"))?;
+        let (h, end) = match b.model.analysis {
+            Analysis::Static { steps, end_time } => (end_time / steps as f64, end_time),
+            Analysis::Dynamic { dt, end_time } => (dt, end_time),
+        };
+        let end = opts.end_time.unwrap_or(end);
+        let t0 = b.model.system.state().time;
+        Ok(Stepping::Fixed { dt: h, n_steps: ((end - t0) / h).round().max(0.0) as u64 })
+    }
+
+    /// What a restart file records: the case's deltaT (the fixed step or
+    /// the first adaptive one) and the controller's dt.
+    pub(super) fn sizes(&self) -> StepSizes {
+        match self {
+            Stepping::Fixed { dt, .. } => StepSizes { delta_t: *dt, controller_dt: None },
+            Stepping::Adaptive { control, first_dt, .. } => StepSizes {
+                delta_t: *first_dt,
+                controller_dt: Some(control.dt()),
+            },
+        }
+    }
+
+    /// Restores the controller's dt from a restart file (a file written by
+    /// a fixed-step run leaves deltaT).
+    pub(super) fn restore_controller(&mut self, dt: Option<f64>) {
+        if let (Stepping::Adaptive { control, .. }, Some(dt)) = (self, dt) {
+            control.set_dt(dt);
+        }
+    }
+
+    pub(super) fn is_adaptive(&self) -> bool {
+        matches!(self, Stepping::Adaptive { .. })
+    }
+
+    /// Whether the run is complete after step `step` at time `t`.
+    pub(super) fn finished(&self, step: u64, t: f64) -> bool {
+        match self {
+            Stepping::Fixed { n_steps, .. } => step >= *n_steps,
+            Stepping::Adaptive { end_time, .. } => t >= *end_time,
+        }
+    }
+
+    /// The number of the last step: exact for fixed steps, an estimate
+    /// at the controller's dt for adaptive ones (progress output).
+    pub(super) fn last_step(&self, step: u64, t: f64) -> u64 {
+        match self {
+            Stepping::Fixed { n_steps, .. } => *n_steps,
+            Stepping::Adaptive { control, end_time, .. } => step + ((end_time - t) / control.dt()).ceil().max(0.0) as u64,
+        }
+    }
+
+    /// Takes one step of the scene (module doc).
+    pub(super) fn take_step(&mut self, scene: &mut Scene) -> Result<Taken, Failed> {
+        let (control, end_time) = match self {
+            Stepping::Fixed { dt, .. } => {
+                let dt = *dt;
+                let mut rec = advance(scene, dt).map_err(|failure| Failed { failure, dt })?;
+                rec.dt = dt;
+                return Ok(Taken { rec, rejected: Vec::new() });
+            }
+            Stepping::Adaptive { control, end_time, .. } => (control, *end_time),
+        };
+        let f = scene.fluid.as_ref().expect("adaptive steps have a native fluid");
+        let t = current_time(scene);
+        let landing = f.control.next_write_time(t).map_or(end_time, |w| w.min(end_time));
+        let mut rejected = Vec::new();
+        loop {
+            let courant = scene.fluid.as_ref().map_or(0.0, |f| f.solver.courant_rate());
+            let dt = control.plan(t, landing, courant);
+            let saved = Snapshot::take(scene);
+            let (verdict, rec) = match advance(scene, dt) {
+                Ok(mut rec) => {
+                    rec.dt = dt;
+                    let estimate = rec.fluid.as_ref().and_then(|s| s.time_error);
+                    (control.judge(dt, estimate), Ok(rec))
+                }
+                Err(failure) => {
+                    control.set_dt(control.dt().min(control.params().shrink * dt));
+                    (Verdict::Reject, Err(failure))
+                }
+            };
+            if verdict == Verdict::Accept {
+                let mut rec = rec.expect("an accepted step succeeded");
+                rec.rejected = rejected.len();
+                return Ok(Taken { rec, rejected });
+            }
+            saved.restore(scene).map_err(|failure| Failed { failure, dt })?;
+            let failure = match rec {
+                Ok(r) => {
+                    let estimate = r.fluid.as_ref().and_then(|s| s.time_error);
+                    rejected.push(r);
+                    StepFailure::TimeError {
+                        estimate: estimate.unwrap_or(f64::NAN),
+                        tolerance: control.tolerance().unwrap_or(f64::NAN),
+                        dt,
+                    }
+                }
+                Err(failure) => {
+                    let mut r = StepRecord::default();
+                    (r.dt, r.time) = (dt, t + dt);
+                    rejected.push(r);
+                    failure
+                }
+            };
+            if rejected.len() > control.params().max_rejections {
+                return Err(Failed { failure: StepFailure::Rejected { attempts: rejected.len(), last: Box::new(failure) }, dt });
+            }
+        }
+    }
+}
+
+/// What a step changes in a scene, to undo a rejected one: the fluid's
+/// accepted and past states, the beams' state, the coupler (geometry and
+/// matrices) and the coupling algorithm (its history and accelerator).
+struct Snapshot {
+    fluid: Option<(FluidState, PastStates)>,
+    beams: Option<BeamState>,
+    coupling: Option<(Coupler, CouplingStepper)>,
+}
+
+impl Snapshot {
+    fn take(scene: &Scene) -> Snapshot {
+        debug_assert!(matches!(scene.kind, SceneKind::Fluid | SceneKind::Coupled));
+        Snapshot {
+            fluid: scene.fluid.as_ref().map(|f| (f.solver.state().clone(), f.solver.history().clone())),
+            beams: scene.beams.as_ref().map(|b| b.model.system.state().clone()),
+            coupling: scene.coupling.as_ref().map(|c| (c.coupler.clone(), c.algorithm.clone())),
+        }
+    }
+
+    fn restore(self, scene: &mut Scene) -> Result<(), StepFailure> {
+        if let (Some(f), Some((state, past))) = (scene.fluid.as_mut(), self.fluid) {
+            f.solver.restore_with_history(state, past).map_err(StepFailure::Fluid)?;
+        }
+        if let (Some(b), Some(st)) = (scene.beams.as_mut(), self.beams) {
+            b.model.system.set_state(st);
+        }
+        if let (Some(c), Some((coupler, algorithm))) = (scene.coupling.as_mut(), self.coupling) {
+            c.coupler = coupler;
+            c.algorithm = algorithm;
+        }
+        Ok(())
+    }
+}
