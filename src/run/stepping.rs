@@ -222,3 +222,105 @@ impl Snapshot {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::run::scene::build_scene;
+
+    /// Copies the repository case `name` (without output) to a temporary
+    /// directory and writes the given files into it.
+    fn case(name: &str, files: &[(&str, &str)]) -> tempfile::TempDir {
+        fn copy(src: &Path, dst: &Path) {
+            std::fs::create_dir_all(dst).unwrap();
+            for e in std::fs::read_dir(src).unwrap().flatten() {
+                let to = dst.join(e.file_name());
+                if e.file_type().unwrap().is_dir() {
+                    if e.file_name() != "fbi" {
+                        copy(&e.path(), &to);
+                    }
+                } else {
+                    std::fs::copy(e.path(), &to).unwrap();
+                }
+            }
+        }
+        let dir = tempfile::tempdir().unwrap();
+        copy(&Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases").join(name), dir.path());
+        for (f, text) in files {
+            std::fs::write(dir.path().join(f), text).unwrap();
+        }
+        dir
+    }
+
+    /// Backward Euler from deltaT 0.02 with a tolerance the second step
+    /// (the first with an estimate) misses by far.
+    const CONTROL: &str = "startTime 0; endTime 0.1; deltaT 0.02; writeControl timeStep; writeInterval 100;\n\
+                           adjustTimeStep yes; timeErrorTolerance 2e-4;";
+    const EULER: &str = "ddtSchemes { default Euler; }";
+
+    /// Adaptive steps with rejections, then the accepted step sizes again
+    /// as plain steps on a fresh scene: the same state bit for bit, i.e. a
+    /// rejected attempt leaves no trace (fluid, beams, coupling history).
+    /// For the channel (fluid only) and the obstacle spun up about z
+    /// (beamToFluid, the geometry and g^n change every step), with tau_M
+    /// independent of dt: with the step in tau_M the obstacle's estimate
+    /// stays above 2e-2 however small the redone step (a tiny step makes
+    /// tau_M tiny, another discretisation near the beam), and the step
+    /// fails after 11 attempts (README, "Adaptive time steps").
+    #[test]
+    fn a_rejected_step_is_redone_from_the_accepted_state() {
+        let obstacle_beams = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle/constant/beamProperties"),
+        )
+        .unwrap()
+        .replace("axis (0 1 0); omega 0;", "axis (0 0 1); omega \"20*t\";")
+        .replace("dt 0.001;", "dt 0.02;");
+        let cases = [
+            case("channel", &[("system/controlDict", CONTROL), ("system/fvSchemes", EULER)]),
+            case(
+                "obstacle",
+                &[
+                    ("system/controlDict", CONTROL),
+                    ("system/fvSchemes", EULER),
+                    ("system/caseSize", "nx 12; ny 4; nz 4; beamElements 4;"),
+                    ("constant/beamProperties", &obstacle_beams),
+                ],
+            ),
+        ];
+        let mut blockmesh = std::fs::read_to_string(cases[0].path().join("system/blockMeshDict")).unwrap();
+        blockmesh = blockmesh.replace("nx 24;  ny 8;  nz 8;", "nx 12;  ny 4;  nz 4;");
+        std::fs::write(cases[0].path().join("system/blockMeshDict"), blockmesh).unwrap();
+        for dir in &cases {
+            let fv = dir.path().join("system/fvSolution");
+            let text = std::fs::read_to_string(&fv).unwrap() + "\nnativeFluid { tauDeltaT off; }\n";
+            std::fs::write(&fv, text).unwrap();
+            let mut scene = build_scene(dir.path(), None).unwrap();
+            let mut stepping = Stepping::of(&scene, &RunOptions::default()).unwrap();
+            let (mut dts, mut rejected) = (Vec::new(), 0);
+            while !stepping.finished(0, current_time(&scene)) {
+                let taken = stepping.take_step(&mut scene).unwrap_or_else(|f| panic!("{}", f.failure));
+                rejected += taken.rejected.len();
+                dts.push(taken.rec.dt);
+            }
+            assert!(rejected > 0, "{}: no step was rejected", dir.path().display());
+            assert_eq!(current_time(&scene), 0.1);
+            let mut again = build_scene(dir.path(), None).unwrap();
+            for &dt in &dts {
+                advance(&mut again, dt).unwrap();
+            }
+            let f = |s: &Scene| s.fluid.as_ref().unwrap().solver.state().clone();
+            assert!(f(&scene) == f(&again), "{}: fluid state differs", dir.path().display());
+            if let (Some(a), Some(b)) = (&scene.beams, &again.beams) {
+                assert!(a.model.system.state() == b.model.system.state());
+                assert_eq!(
+                    scene.coupling.as_ref().unwrap().algorithm.history().0,
+                    again.coupling.as_ref().unwrap().algorithm.history().0
+                );
+            }
+            let lo = dts.iter().copied().fold(f64::INFINITY, f64::min);
+            eprintln!("{}: {} steps, dt {lo:e}..{:e}, {rejected} rejected; first {:?}", dir.path().display(), dts.len(), dts.iter().copied().fold(0.0, f64::max), &dts[..dts.len().min(12)]);
+        }
+    }
+}
