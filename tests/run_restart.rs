@@ -9,7 +9,8 @@
 //! the same monitor rows (no duplicates) and a continued PVD series. A run
 //! stopped by SIGTERM mid-run continues the same way; restarting without a
 //! written time or from another mesh or beam model is an error naming the
-//! file and the mismatch.
+//! file and the mismatch. With adaptive steps (`adjustTimeStep yes`) the
+//! channel and the obstacle restart bit for bit from a write time.
 
 mod common;
 
@@ -254,6 +255,52 @@ fn restart_from_an_off_schedule_time_matches() {
     let d = final_diffs(&c, &b);
     eprintln!("channel, off-schedule restart: {d:?}");
     assert!(d.max() <= TOL, "{d:?}");
+}
+
+fn append(file: &Path, text: &str) {
+    let t = std::fs::read_to_string(file).unwrap() + "\n" + text + "\n";
+    std::fs::write(file, t).unwrap();
+}
+
+/// Error-controlled steps (`adjustTimeStep yes`, written every 0.01): the
+/// restart file holds the controller's dt and the estimate's past states,
+/// so the restarted run plans the same steps (bit for bit).
+const ADAPTIVE: &str = "adjustTimeStep yes;\ntimeErrorTolerance 1e-3;";
+
+/// The coarse channel with adaptive steps restarts bit for bit at a write
+/// time; the end of a shorter run off the write schedule is not a time
+/// the steps of the longer run pass (it landed on its own end), and a
+/// restart from it is refused with the reason.
+#[test]
+fn adaptive_channel_restarts_and_matches() {
+    let (_tmp, c) = coarse_channel();
+    set_entries(&c.join("system/controlDict"), &[("writeControl", "runTime"), ("writeInterval", "0.01")]);
+    append(&c.join("system/controlDict"), ADAPTIVE);
+    let d = uninterrupted_vs_restarted(&c, 0.02, 0.04);
+    assert_eq!(d.max(), 0.0, "{d:?}");
+    let (h, rows) = monitor(&c);
+    let k = h.iter().position(|n| n == "dt").unwrap();
+    assert!(rows.len() < 40 && rows.iter().any(|r| r[k] != rows[0][k]), "dt never changed");
+    let tmp = tempfile::tempdir().unwrap();
+    let b = tmp.path().join("b");
+    copy_dir(&c, &b);
+    std::fs::remove_dir_all(b.join("fbi")).unwrap();
+    run(&b, 0.0234567, None);
+    let e = format!("{:#}", run_case(&b, &RunOptions { end_time: Some(0.04), restart: Some(RestartAt::Latest), ..Default::default() }).unwrap_err());
+    assert!(e.contains("do not pass t = 0.0234567") && e.contains("restart from a write time"), "{e}");
+}
+
+/// The coarse obstacle spun up about z (beamToFluid: geometry, g^n and the
+/// beam state change every step) with adaptive steps restarts bit for bit.
+#[test]
+fn adaptive_obstacle_restarts_and_matches() {
+    let (_tmp, c) = copy_case(&case("obstacle"));
+    set_entries(&c.join("system/caseSize"), &[("nx", "12"), ("ny", "4"), ("nz", "4"), ("beamElements", "4")]);
+    set_entries(&c.join("system/controlDict"), &[("writeControl", "runTime"), ("writeInterval", "0.01")]);
+    append(&c.join("system/controlDict"), ADAPTIVE);
+    set_entries(&c.join("constant/beamProperties"), &[("axis", "(0 0 1)"), ("omega", "\"20*t\"")]);
+    let d = uninterrupted_vs_restarted(&c, 0.02, 0.04);
+    assert_eq!(d.max(), 0.0, "{d:?}");
 }
 
 /// The obstacle at 12 x 4 x 4 cells and 4 elements, turned about z so that
