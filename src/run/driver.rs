@@ -8,7 +8,12 @@
 //! - prescribed flow: one [`CouplingStepper::step_driven`](crate::coupling::CouplingStepper::step_driven)
 //!   (the velocity field is evaluated, not solved).
 //!
-//! Every step appends a row to `monitor.csv` (time, iterations, the
+//! Steps are sized by [`super::stepping`]: controlDict's deltaT, or with
+//! `adjustTimeStep yes` by the local time error estimate (rejected steps
+//! redone).
+//!
+//! Every step appends a row to `monitor.csv` (time, step, dt, the time
+//! error estimate and the rejected attempts, iterations, the
 //! constraint violation ||K_FF v_f - K_FB v_b||, penalty force norms, pairs
 //! and segments, beams re-searched and reused, the beam kinetic energy,
 //! the named beam monitors, and the time of search, segmentation,
@@ -738,14 +743,24 @@ fn record_coupled(rec: &mut StepRecord, r: CouplingStepReport, mismatch: impl Fn
     rec.coupling = Some(r);
 }
 
-/// What a run should know before it starts: beams partly or entirely
-/// outside the fluid mesh (not coupled there), unconverged fixed points
-/// accepted.
+/// What a run should know before it starts: adaptive steps with a
+/// dt-dependent stabilisation, beams partly or entirely outside the fluid
+/// mesh (not coupled there), unconverged fixed points accepted.
 fn setup_warnings(scene: &Scene) -> Vec<String> {
+    let mut w = Vec::new();
+    if let Some(f) = &scene.fluid {
+        if f.control.adaptive.is_some() && f.solver.params().stabilisation.tau_dt {
+            w.push(
+                "adjustTimeStep yes with the step in tau_M (nativeFluid tauDeltaT on, the default): every change of dt \
+                 changes the stabilised discretisation, which the time error estimate does not see (README, \"Adaptive time steps\")"
+                    .into(),
+            );
+        }
+    }
     let Some(c) = &scene.coupling else {
-        return Vec::new();
+        return w;
     };
-    let mut w = crate::coupling::coverage_warnings(&c.coupler.coverage());
+    w.extend(crate::coupling::coverage_warnings(&c.coupler.coverage()));
     let cfg = c.algorithm.config();
     if cfg.accept_unconverged && cfg.algorithm != crate::coupling::config::Algorithm::BeamToFluid {
         w.push(format!(
