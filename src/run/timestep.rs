@@ -24,10 +24,18 @@
 //! Why the band: the fluid solver keeps its Jacobian and preconditioner
 //! while (1/dt, theta) stays the same, so every change of dt costs a new
 //! assembly and preconditioner set-up. A step whose error is anywhere
-//! between `(safety / keep_band)^(p + 1) tol` (0.22 tol for p = 2) and
-//! `tol` keeps dt. The Courant limit shrinks dt to `safety` times the
-//! limit when it bites, so a slowly accelerating flow does not change dt
-//! every step either.
+//! between `(safety / keep_band)^(p + 1) tol` and `tol` keeps dt (with
+//! the default `keep_band` 1: between 0.73 tol and tol for p = 2; 1.5
+//! widens it to 0.22 tol). Measured on the obstacle (24 x 8 x 8, README
+//! "Adaptive time steps"), a wider band did not pay: a rebuild costs a
+//! fraction of a step there (block FGMRES: one assembly and an AMG set-up
+//! against ~20 Krylov iterations), and holding dt below the proposal cost
+//! more steps than the rebuilds saved (band 1.5: 43 / 77 steps, 10-11.5 /
+//! 27.5 s; band 1: 36 / 67 steps, 7.5-8.4 / 22.9 s at tolerance 1e-3 /
+//! 1e-4 with `tauDeltaT off`). Where a rebuild is most of a step (a direct
+//! factorisation) a wider band is the better choice. The Courant limit
+//! shrinks dt to `safety` times the limit when it bites, so a slowly
+//! accelerating flow does not change dt every step either.
 //!
 //! The controller's state is its `dt` alone (with the fluid's past states,
 //! which hold the estimate's predictor): the restart file keeps it, and a
@@ -47,7 +55,7 @@ pub struct ControllerParams {
     /// Largest reduction of dt per step (default 0.2).
     pub shrink: f64,
     /// dt grows only when the proposal is at least this many times dt
-    /// (default 1.5).
+    /// (default 1: see the module doc for the measurement).
     pub keep_band: f64,
     /// A step whose estimate exceeds this many times the tolerance is
     /// rejected (default 1.2).
@@ -62,7 +70,7 @@ impl Default for ControllerParams {
             safety: 0.9,
             growth: 2.0,
             shrink: 0.2,
-            keep_band: 1.5,
+            keep_band: 1.0,
             reject: 1.2,
             max_rejections: 10,
         }
@@ -194,13 +202,15 @@ fn step_to(t: f64, target: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// A controller with the band 1.5 (the tests show the band at work).
     fn control(tol: Option<f64>, max_co: Option<f64>, max_dt: f64) -> StepControl {
         let settings = AdaptiveControl {
             tolerance: tol,
             max_courant: max_co,
             max_delta_t: max_dt,
         };
-        StepControl::new(settings, ControllerParams::default(), 2, 1e-3)
+        let params = ControllerParams { keep_band: 1.5, ..Default::default() };
+        StepControl::new(settings, params, 2, 1e-3)
     }
 
     #[test]
@@ -273,6 +283,15 @@ mod tests {
         assert_eq!(c.judge(c.dt(), Some(1e6 * tol)), Verdict::Reject);
         assert!((c.dt() - before * 0.45 * 0.2).abs() < 1e-15);
         assert_eq!(c.judge(1e-3, Some(f64::NAN)), Verdict::Reject);
+        // The default band: any proposal above dt grows it; below 0.73 tol
+        // of the estimate it is kept down to tol.
+        let mut c = control(Some(tol), None, f64::INFINITY);
+        c.params = ControllerParams::default();
+        assert_eq!(c.judge(1e-3, Some(0.5 * tol)), Verdict::Accept);
+        assert!((c.dt() - 1e-3 * 0.9 * 2f64.cbrt()).abs() < 1e-15);
+        let before = c.dt();
+        assert_eq!(c.judge(before, Some(0.9 * tol)), Verdict::Accept);
+        assert_eq!(c.dt(), before);
         // No estimate yet: accepted, dt kept.
         let mut c = control(Some(tol), None, f64::INFINITY);
         assert_eq!(c.judge(1e-3, None), Verdict::Accept);
