@@ -14,14 +14,19 @@ use fbi::run::restart;
 use fbi::run::{run_case, RunOptions, RunSummary};
 
 fn case(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("foam-cases")
+        .join(name)
 }
 
 /// The channel at 12 x 4 x 4 cells with `entries` appended to its
 /// controlDict and, when given, `scheme` as ddtSchemes default.
 fn channel(entries: &str, scheme: Option<&str>) -> (tempfile::TempDir, PathBuf) {
     let (tmp, c) = copy_case(&case("channel"));
-    set_entries(&c.join("system/blockMeshDict"), &[("nx", "12"), ("ny", "4"), ("nz", "4")]);
+    set_entries(
+        &c.join("system/blockMeshDict"),
+        &[("nx", "12"), ("ny", "4"), ("nz", "4")],
+    );
     append(&c.join("system/controlDict"), entries);
     if let Some(s) = scheme {
         let f = c.join("system/fvSchemes");
@@ -38,7 +43,13 @@ fn append(file: &Path, text: &str) {
 }
 
 fn run(c: &Path, end: f64) -> anyhow::Result<RunSummary> {
-    run_case(c, &RunOptions { end_time: Some(end), ..Default::default() })
+    run_case(
+        c,
+        &RunOptions {
+            end_time: Some(end),
+            ..Default::default()
+        },
+    )
 }
 
 fn monitor(c: &Path) -> MonitorTable {
@@ -52,7 +63,10 @@ fn monitor(c: &Path) -> MonitorTable {
 #[test]
 fn adaptive_steps_land_on_write_and_end_times() {
     let (_tmp, c) = channel("adjustTimeStep yes;\ntimeErrorTolerance 1e-3;", None);
-    set_entries(&c.join("system/controlDict"), &[("writeControl", "runTime"), ("writeInterval", "0.013")]);
+    set_entries(
+        &c.join("system/controlDict"),
+        &[("writeControl", "runTime"), ("writeInterval", "0.013")],
+    );
     let s = run(&c, 0.05).unwrap();
     assert_eq!(s.end_time.to_bits(), 0.05f64.to_bits());
     let times: Vec<f64> = restart::list(&c.join("fbi/native"))
@@ -77,7 +91,11 @@ fn adaptive_steps_land_on_write_and_end_times() {
     let rejected = m.column("rejected_steps").unwrap();
     for k in 1..time.len() {
         if expected.contains(&time[k]) && rejected[k] == 0.0 {
-            assert!(dt[k] >= 0.5 * dt[k - 1], "a tiny step at t = {}: {dt:?}", time[k]);
+            assert!(
+                dt[k] >= 0.5 * dt[k - 1],
+                "a tiny step at t = {}: {dt:?}",
+                time[k]
+            );
         }
     }
     eprintln!("{} steps: {dt:?}", s.steps);
@@ -88,7 +106,10 @@ fn adaptive_steps_land_on_write_and_end_times() {
 /// monitor row says how often, the profile counts it, the run ends.
 #[test]
 fn a_rejected_step_is_redone_and_counted() {
-    let (_tmp, c) = channel("adjustTimeStep yes;\ntimeErrorTolerance 2e-4;", Some("Euler"));
+    let (_tmp, c) = channel(
+        "adjustTimeStep yes;\ntimeErrorTolerance 2e-4;",
+        Some("Euler"),
+    );
     set_entries(&c.join("system/controlDict"), &[("deltaT", "0.02")]);
     let s = run(&c, 0.06).unwrap();
     let m = monitor(&c);
@@ -100,7 +121,10 @@ fn a_rejected_step_is_redone_and_counted() {
     assert_eq!(k, 1, "the second step is the first with an estimate");
     assert!(dt[k] < 0.02 && dt[0] == 0.02, "{dt:?}");
     assert_eq!(s.end_time, 0.06);
-    assert!(s.profile.fluid.solves as f64 > rej.len() as f64, "rejected attempts count as solves");
+    assert!(
+        s.profile.fluid.solves as f64 > rej.len() as f64,
+        "rejected attempts count as solves"
+    );
 }
 
 /// A tolerance no step can meet: after 10 redone attempts the run stops,
@@ -108,7 +132,10 @@ fn a_rejected_step_is_redone_and_counted() {
 /// good state.
 #[test]
 fn a_step_that_cannot_meet_the_tolerance_stops_the_run() {
-    let (_tmp, c) = channel("adjustTimeStep yes;\ntimeErrorTolerance 1e-15;", Some("Euler"));
+    let (_tmp, c) = channel(
+        "adjustTimeStep yes;\ntimeErrorTolerance 1e-15;",
+        Some("Euler"),
+    );
     let e = format!("{:#}", run(&c, 0.01).unwrap_err());
     assert!(
         e.contains("step 2 ")
@@ -124,10 +151,19 @@ fn a_step_that_cannot_meet_the_tolerance_stops_the_run() {
 fn a_prescribed_flow_refuses_adaptive_steps() {
     let (_tmp, c) = copy_case(&case("fiber"));
     let bp = c.join("constant/beamProperties");
-    append(&bp, "fluid { type prescribed; velocity (\"0.5*(1-cos(10*pi*t))\" \"0\" \"0\"); }");
-    append(&c.join("system/controlDict"), "adjustTimeStep yes;\ntimeErrorTolerance 1e-3;");
+    append(
+        &bp,
+        "fluid { type prescribed; velocity (\"0.5*(1-cos(10*pi*t))\" \"0\" \"0\"); }",
+    );
+    append(
+        &c.join("system/controlDict"),
+        "adjustTimeStep yes;\ntimeErrorTolerance 1e-3;",
+    );
     let e = format!("{:#}", run(&c, 0.01).unwrap_err());
-    assert!(e.contains("controlDict") && e.contains("adjustTimeStep yes needs the native fluid"), "{e}");
+    assert!(
+        e.contains("controlDict") && e.contains("adjustTimeStep yes needs the native fluid"),
+        "{e}"
+    );
 }
 
 /// Fixed steps: dt is deltaT in every row, the estimate is NaN until the
@@ -140,6 +176,13 @@ fn a_fixed_step_monitor_has_the_time_step_columns() {
     let m = monitor(&c);
     assert!(m.column("dt").unwrap().iter().all(|&d| d == 0.001));
     let e = m.column("time_error_estimate").unwrap();
-    assert!(e[0].is_nan() && e[1].is_nan() && e[2..].iter().all(|x| x.is_finite() && *x > 0.0), "{e:?}");
-    assert!(m.column("rejected_steps").unwrap().iter().all(|&r| r == 0.0));
+    assert!(
+        e[0].is_nan() && e[1].is_nan() && e[2..].iter().all(|x| x.is_finite() && *x > 0.0),
+        "{e:?}"
+    );
+    assert!(m
+        .column("rejected_steps")
+        .unwrap()
+        .iter()
+        .all(|&r| r == 0.0));
 }

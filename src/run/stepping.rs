@@ -62,9 +62,17 @@ impl Stepping {
         if let Some(f) = &scene.fluid {
             let c = &f.control;
             return Ok(match c.adaptive {
-                None => Stepping::Fixed { dt: c.delta_t, n_steps: c.n_steps() },
+                None => Stepping::Fixed {
+                    dt: c.delta_t,
+                    n_steps: c.n_steps(),
+                },
                 Some(settings) => Stepping::Adaptive {
-                    control: StepControl::new(settings, ControllerParams::default(), f.solver.time_error_order(), c.delta_t),
+                    control: StepControl::new(
+                        settings,
+                        ControllerParams::default(),
+                        f.solver.time_error_order(),
+                        c.delta_t,
+                    ),
                     first_dt: c.delta_t,
                     end_time: c.end_time,
                 },
@@ -76,24 +84,38 @@ impl Stepping {
                 "{}: adjustTimeStep yes needs the native fluid's time error estimate; a prescribed flow is not solved (set adjustTimeStep no)",
                 scene.case.join("system/controlDict").display()
             );
-            return Ok(Stepping::Fixed { dt: f.control.delta_t, n_steps: f.control.n_steps() });
+            return Ok(Stepping::Fixed {
+                dt: f.control.delta_t,
+                n_steps: f.control.n_steps(),
+            });
         }
-        let b = scene.beams.as_ref().ok_or_else(|| anyhow::anyhow!("a scene without fluid has beams"))?;
+        let b = scene
+            .beams
+            .as_ref()
+            .ok_or_else(|| anyhow::anyhow!("a scene without fluid has beams"))?;
         let (h, end) = match b.model.analysis {
             Analysis::Static { steps, end_time } => (end_time / steps as f64, end_time),
             Analysis::Dynamic { dt, end_time } => (dt, end_time),
         };
         let end = opts.end_time.unwrap_or(end);
         let t0 = b.model.system.state().time;
-        Ok(Stepping::Fixed { dt: h, n_steps: ((end - t0) / h).round().max(0.0) as u64 })
+        Ok(Stepping::Fixed {
+            dt: h,
+            n_steps: ((end - t0) / h).round().max(0.0) as u64,
+        })
     }
 
     /// What a restart file records: the case's deltaT (the fixed step or
     /// the first adaptive one) and the controller's dt.
     pub(super) fn sizes(&self) -> StepSizes {
         match self {
-            Stepping::Fixed { dt, .. } => StepSizes { delta_t: *dt, controller_dt: None },
-            Stepping::Adaptive { control, first_dt, .. } => StepSizes {
+            Stepping::Fixed { dt, .. } => StepSizes {
+                delta_t: *dt,
+                controller_dt: None,
+            },
+            Stepping::Adaptive {
+                control, first_dt, ..
+            } => StepSizes {
                 delta_t: *first_dt,
                 controller_dt: Some(control.dt()),
             },
@@ -125,7 +147,9 @@ impl Stepping {
     pub(super) fn last_step(&self, step: u64, t: f64) -> u64 {
         match self {
             Stepping::Fixed { n_steps, .. } => *n_steps,
-            Stepping::Adaptive { control, end_time, .. } => step + ((end_time - t) / control.dt()).ceil().max(0.0) as u64,
+            Stepping::Adaptive {
+                control, end_time, ..
+            } => step + ((end_time - t) / control.dt()).ceil().max(0.0) as u64,
         }
     }
 
@@ -136,16 +160,30 @@ impl Stepping {
                 let dt = *dt;
                 let mut rec = advance(scene, dt).map_err(|failure| Failed { failure, dt })?;
                 rec.dt = dt;
-                return Ok(Taken { rec, rejected: Vec::new() });
+                return Ok(Taken {
+                    rec,
+                    rejected: Vec::new(),
+                });
             }
-            Stepping::Adaptive { control, end_time, .. } => (control, *end_time),
+            Stepping::Adaptive {
+                control, end_time, ..
+            } => (control, *end_time),
         };
-        let f = scene.fluid.as_ref().expect("adaptive steps have a native fluid");
+        let f = scene
+            .fluid
+            .as_ref()
+            .expect("adaptive steps have a native fluid");
         let t = current_time(scene);
-        let landing = f.control.next_write_time(t).map_or(end_time, |w| w.min(end_time));
+        let landing = f
+            .control
+            .next_write_time(t)
+            .map_or(end_time, |w| w.min(end_time));
         let mut rejected = Vec::new();
         loop {
-            let courant = scene.fluid.as_ref().map_or(0.0, |f| f.solver.courant_rate());
+            let courant = scene
+                .fluid
+                .as_ref()
+                .map_or(0.0, |f| f.solver.courant_rate());
             let dt = control.plan(t, landing, courant);
             let saved = Snapshot::take(scene);
             let (verdict, rec) = match advance(scene, dt) {
@@ -164,7 +202,9 @@ impl Stepping {
                 rec.rejected = rejected.len();
                 return Ok(Taken { rec, rejected });
             }
-            saved.restore(scene).map_err(|failure| Failed { failure, dt })?;
+            saved
+                .restore(scene)
+                .map_err(|failure| Failed { failure, dt })?;
             let failure = match rec {
                 Ok(r) => {
                     let estimate = r.fluid.as_ref().and_then(|s| s.time_error);
@@ -183,7 +223,13 @@ impl Stepping {
                 }
             };
             if rejected.len() > control.params().max_rejections {
-                return Err(Failed { failure: StepFailure::Rejected { attempts: rejected.len(), last: Box::new(failure) }, dt });
+                return Err(Failed {
+                    failure: StepFailure::Rejected {
+                        attempts: rejected.len(),
+                        last: Box::new(failure),
+                    },
+                    dt,
+                });
             }
         }
     }
@@ -202,15 +248,23 @@ impl Snapshot {
     fn take(scene: &Scene) -> Snapshot {
         debug_assert!(matches!(scene.kind, SceneKind::Fluid | SceneKind::Coupled));
         Snapshot {
-            fluid: scene.fluid.as_ref().map(|f| (f.solver.state().clone(), f.solver.history().clone())),
+            fluid: scene
+                .fluid
+                .as_ref()
+                .map(|f| (f.solver.state().clone(), f.solver.history().clone())),
             beams: scene.beams.as_ref().map(|b| b.model.system.state().clone()),
-            coupling: scene.coupling.as_ref().map(|c| (c.coupler.clone(), c.algorithm.clone())),
+            coupling: scene
+                .coupling
+                .as_ref()
+                .map(|c| (c.coupler.clone(), c.algorithm.clone())),
         }
     }
 
     fn restore(self, scene: &mut Scene) -> Result<(), StepFailure> {
         if let (Some(f), Some((state, past))) = (scene.fluid.as_mut(), self.fluid) {
-            f.solver.restore_with_history(state, past).map_err(StepFailure::Fluid)?;
+            f.solver
+                .restore_with_history(state, past)
+                .map_err(StepFailure::Fluid)?;
         }
         if let (Some(b), Some(st)) = (scene.beams.as_mut(), self.beams) {
             b.model.system.set_state(st);
@@ -247,7 +301,12 @@ mod tests {
             }
         }
         let dir = tempfile::tempdir().unwrap();
-        copy(&Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases").join(name), dir.path());
+        copy(
+            &Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("foam-cases")
+                .join(name),
+            dir.path(),
+        );
         for (f, text) in files {
             std::fs::write(dir.path().join(f), text).unwrap();
         }
@@ -256,7 +315,8 @@ mod tests {
 
     /// Backward Euler from deltaT 0.02 with a tolerance the second step
     /// (the first with an estimate) misses by far.
-    const CONTROL: &str = "startTime 0; endTime 0.1; deltaT 0.02; writeControl timeStep; writeInterval 100;\n\
+    const CONTROL: &str =
+        "startTime 0; endTime 0.1; deltaT 0.02; writeControl timeStep; writeInterval 100;\n\
                            adjustTimeStep yes; timeErrorTolerance 2e-4;";
     const EULER: &str = "ddtSchemes { default Euler; }";
 
@@ -272,13 +332,17 @@ mod tests {
     #[test]
     fn a_rejected_step_is_redone_from_the_accepted_state() {
         let obstacle_beams = std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle/constant/beamProperties"),
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("foam-cases/obstacle/constant/beamProperties"),
         )
         .unwrap()
         .replace("axis (0 1 0); omega 0;", "axis (0 0 1); omega \"20*t\";")
         .replace("dt 0.001;", "dt 0.02;");
         let cases = [
-            case("channel", &[("system/controlDict", CONTROL), ("system/fvSchemes", EULER)]),
+            case(
+                "channel",
+                &[("system/controlDict", CONTROL), ("system/fvSchemes", EULER)],
+            ),
             case(
                 "obstacle",
                 &[
@@ -289,7 +353,8 @@ mod tests {
                 ],
             ),
         ];
-        let mut blockmesh = std::fs::read_to_string(cases[0].path().join("system/blockMeshDict")).unwrap();
+        let mut blockmesh =
+            std::fs::read_to_string(cases[0].path().join("system/blockMeshDict")).unwrap();
         blockmesh = blockmesh.replace("nx 24;  ny 8;  nz 8;", "nx 12;  ny 4;  nz 4;");
         std::fs::write(cases[0].path().join("system/blockMeshDict"), blockmesh).unwrap();
         for dir in &cases {
@@ -300,18 +365,28 @@ mod tests {
             let mut stepping = Stepping::of(&scene, &RunOptions::default()).unwrap();
             let (mut dts, mut rejected) = (Vec::new(), 0);
             while !stepping.finished(0, current_time(&scene)) {
-                let taken = stepping.take_step(&mut scene).unwrap_or_else(|f| panic!("{}", f.failure));
+                let taken = stepping
+                    .take_step(&mut scene)
+                    .unwrap_or_else(|f| panic!("{}", f.failure));
                 rejected += taken.rejected.len();
                 dts.push(taken.rec.dt);
             }
-            assert!(rejected > 0, "{}: no step was rejected", dir.path().display());
+            assert!(
+                rejected > 0,
+                "{}: no step was rejected",
+                dir.path().display()
+            );
             assert_eq!(current_time(&scene), 0.1);
             let mut again = build_scene(dir.path(), None).unwrap();
             for &dt in &dts {
                 advance(&mut again, dt).unwrap();
             }
             let f = |s: &Scene| s.fluid.as_ref().unwrap().solver.state().clone();
-            assert!(f(&scene) == f(&again), "{}: fluid state differs", dir.path().display());
+            assert!(
+                f(&scene) == f(&again),
+                "{}: fluid state differs",
+                dir.path().display()
+            );
             if let (Some(a), Some(b)) = (&scene.beams, &again.beams) {
                 assert!(a.model.system.state() == b.model.system.state());
                 assert_eq!(
@@ -320,7 +395,13 @@ mod tests {
                 );
             }
             let lo = dts.iter().copied().fold(f64::INFINITY, f64::min);
-            eprintln!("{}: {} steps, dt {lo:e}..{:e}, {rejected} rejected; first {:?}", dir.path().display(), dts.len(), dts.iter().copied().fold(0.0, f64::max), &dts[..dts.len().min(12)]);
+            eprintln!(
+                "{}: {} steps, dt {lo:e}..{:e}, {rejected} rejected; first {:?}",
+                dir.path().display(),
+                dts.len(),
+                dts.iter().copied().fold(0.0, f64::max),
+                &dts[..dts.len().min(12)]
+            );
         }
     }
 }

@@ -98,7 +98,12 @@ pub struct StepControl {
 
 impl StepControl {
     /// A controller starting with `first_dt` (controlDict's deltaT).
-    pub fn new(settings: AdaptiveControl, params: ControllerParams, order: u32, first_dt: f64) -> Self {
+    pub fn new(
+        settings: AdaptiveControl,
+        params: ControllerParams,
+        order: u32,
+        first_dt: f64,
+    ) -> Self {
         StepControl {
             settings,
             params,
@@ -136,7 +141,10 @@ impl StepControl {
             Some(co) if courant_rate > 0.0 => co / courant_rate,
             _ => f64::INFINITY,
         };
-        if self.settings.tolerance.is_none() && co_limit.is_finite() && p.safety * co_limit >= p.keep_band * self.dt {
+        if self.settings.tolerance.is_none()
+            && co_limit.is_finite()
+            && p.safety * co_limit >= p.keep_band * self.dt
+        {
             self.dt = (p.safety * co_limit).min(p.growth * self.dt);
         }
         if self.dt > co_limit {
@@ -209,13 +217,21 @@ mod tests {
             max_courant: max_co,
             max_delta_t: max_dt,
         };
-        let params = ControllerParams { keep_band: 1.5, ..Default::default() };
+        let params = ControllerParams {
+            keep_band: 1.5,
+            ..Default::default()
+        };
         StepControl::new(settings, params, 2, 1e-3)
     }
 
     #[test]
     fn step_to_lands_exactly() {
-        for (t, target) in [(0.1, 0.3), (0.7, 1.0), (1e-3 * 7.0, 0.05), (0.3, 0.30000000000000004)] {
+        for (t, target) in [
+            (0.1, 0.3),
+            (0.7, 1.0),
+            (1e-3 * 7.0, 0.05),
+            (0.3, 0.30000000000000004),
+        ] {
             assert_eq!(t + step_to(t, target), target, "{t} -> {target}");
         }
     }
@@ -238,7 +254,12 @@ mod tests {
             }
             assert_eq!(t, landing);
         }
-        assert!(steps.iter().all(|&d| d >= 0.5e-3 && d <= 1e-3 * (1.0 + 1e-6)), "{steps:?}");
+        assert!(
+            steps
+                .iter()
+                .all(|d| (0.5e-3..=1e-3 * (1.0 + 1e-6)).contains(d)),
+            "{steps:?}"
+        );
     }
 
     #[test]
@@ -271,7 +292,11 @@ mod tests {
             assert_eq!(c.dt(), 1e-3, "estimate {e}");
         }
         assert_eq!(c.judge(1e-3, Some(0.2 * tol)), Verdict::Accept);
-        assert!((c.dt() - 1e-3 * 0.9 * 5f64.cbrt()).abs() < 1e-15, "{}", c.dt());
+        assert!(
+            (c.dt() - 1e-3 * 0.9 * 5f64.cbrt()).abs() < 1e-15,
+            "{}",
+            c.dt()
+        );
         let mut c = control(Some(tol), None, f64::INFINITY);
         assert_eq!(c.judge(1e-3, Some(1e-9)), Verdict::Accept);
         assert_eq!(c.dt(), 2e-3);
@@ -302,7 +327,9 @@ mod tests {
     /// inflow 0.5 (1 - cos(10 pi t)), tau_M without the step, so that a
     /// smaller step solves the same semi-discrete problem).
     fn channel(theta: f64) -> crate::fluid::FluidSolver {
-        use crate::fluid::{FluidBcs, FluidParams, FluidSolver, Stabilisation, TimeFunction, VelocityBc};
+        use crate::fluid::{
+            FluidBcs, FluidParams, FluidSolver, Stabilisation, TimeFunction, VelocityBc,
+        };
         let mesh = crate::mesh::HexMesh::structured_box([12, 4, 4], [0.0; 3], [3.0, 1.0, 1.0]);
         let ramp = TimeFunction::expression("0.5*(1-cos(10*pi*t))").unwrap();
         let bcs = FluidBcs::default()
@@ -312,15 +339,27 @@ mod tests {
             .with("ymax", VelocityBc::NoSlip)
             .with("zmin", VelocityBc::NoSlip)
             .with("zmax", VelocityBc::NoSlip);
-        let stabilisation = Stabilisation { tau_dt: false, ..Default::default() };
-        let params = FluidParams { rho: 1.0, mu: 0.01, theta, stabilisation, ..Default::default() };
+        let stabilisation = Stabilisation {
+            tau_dt: false,
+            ..Default::default()
+        };
+        let params = FluidParams {
+            rho: 1.0,
+            mu: 0.01,
+            theta,
+            stabilisation,
+            ..Default::default()
+        };
         FluidSolver::new(mesh, params, bcs).unwrap()
     }
 
     /// Max velocity difference of two runs of the channel.
     fn max_diff(a: &crate::fluid::FluidSolver, b: &crate::fluid::FluidSolver) -> f64 {
         let (a, b) = (&a.state().dofs, &b.state().dofs);
-        (0..a.len()).filter(|i| i % 4 != 3).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max)
+        (0..a.len())
+            .filter(|i| i % 4 != 3)
+            .map(|i| (a[i] - b[i]).abs())
+            .fold(0.0, f64::max)
     }
 
     /// The channel from rest to t = 0.15 (the ramp and after) with
@@ -355,7 +394,10 @@ mod tests {
                 assert_eq!(s.time(), t_end);
                 let e = max_diff(&s, &reference);
                 eprintln!("theta {theta}, tolerance {tol:e}: {steps} steps, {rejected} rejected, error {e:.3e}");
-                assert!(e < last.0 && steps > last.1, "theta {theta}, tolerance {tol:e}: error {e:e}, {steps} steps; before {last:?}");
+                assert!(
+                    e < last.0 && steps > last.1,
+                    "theta {theta}, tolerance {tol:e}: error {e:e}, {steps} steps; before {last:?}"
+                );
                 last = (e, steps);
             }
         }

@@ -80,13 +80,19 @@ impl FluidSolver {
             ];
             let gap = self.predictor_gap(|i| w[0] * u0[i] + w[1] * u1[i] + w[2] * u2[i]);
             // 12 (c_C - c_P) / dt^3 ... with dt^3 factored: see the module doc.
-            let denominator = dt.powi(3) + 2.0 * dt * a * b + w[1] * dt1.powi(3) + w[2] * (dt1.powi(3) + dt2.powi(3));
+            let denominator = dt.powi(3)
+                + 2.0 * dt * a * b
+                + w[1] * dt1.powi(3)
+                + w[2] * (dt1.powi(3) + dt2.powi(3));
             (gap, dt.powi(3) / denominator)
         } else {
             let w = dt / dt1;
             let theta = self.params.theta;
             let gap = self.predictor_gap(|i| u0[i] + w * (u0[i] - u1[i]));
-            (gap, ((theta - 0.5) * dt / (theta * dt + (1.0 - theta) * dt1)).abs())
+            (
+                gap,
+                ((theta - 0.5) * dt / (theta * dt + (1.0 - theta) * dt1)).abs(),
+            )
         };
         Some(factor * gap)
     }
@@ -159,7 +165,12 @@ mod tests {
 
     /// Newton far below the errors measured.
     fn tight_newton() -> NewtonParams {
-        NewtonParams { rtol: 1e-10, atol: 1e-12, step_tol: 0.0, ..Default::default() }
+        NewtonParams {
+            rtol: 1e-10,
+            atol: 1e-12,
+            step_tol: 0.0,
+            ..Default::default()
+        }
     }
 
     /// max |a - b| over the velocities of the nodes without Dirichlet data.
@@ -194,20 +205,36 @@ mod tests {
             for p in ["ymin", "ymax", "zmin", "zmax"] {
                 bcs = bcs.with(p, VelocityBc::Slip);
             }
-            let force = BodyForce::Field(Arc::new(move |_: &Point3<f64>, t| Vector3::new(dg(t), 0.0, 0.0)));
-            let params = FluidParams { rho: 1.0, mu: 0.01, theta, body_force: force, newton: tight_newton(), ..Default::default() };
+            let force = BodyForce::Field(Arc::new(move |_: &Point3<f64>, t| {
+                Vector3::new(dg(t), 0.0, 0.0)
+            }));
+            let params = FluidParams {
+                rho: 1.0,
+                mu: 0.01,
+                theta,
+                body_force: force,
+                newton: tight_newton(),
+                ..Default::default()
+            };
             let mut s = FluidSolver::new(mesh, params, bcs).unwrap();
             s.set_velocity(|_| Vector3::new(g(0.0), 0.0, 0.0));
-            for (k, dt) in [0.02, 0.025, 0.017, 0.03, 0.02, 0.011, 0.024].into_iter().enumerate() {
+            for (k, dt) in [0.02, 0.025, 0.017, 0.03, 0.02, 0.011, 0.024]
+                .into_iter()
+                .enumerate()
+            {
                 let t = s.time();
                 let est = s.step(dt).unwrap().time_error;
-                let truth = (dt * (theta * dg(t + dt) + (1.0 - theta) * dg(t)) - (g(t + dt) - g(t))).abs();
+                let truth =
+                    (dt * (theta * dg(t + dt) + (1.0 - theta) * dg(t)) - (g(t + dt) - g(t))).abs();
                 if k < 2 {
                     continue;
                 }
                 let r = est.unwrap() / truth;
                 eprintln!("theta {theta}, step {k}, dt {dt}: estimate / true local error {r:.3}");
-                assert!((0.9..=1.1).contains(&r), "theta {theta}, step {k}, dt {dt}: estimate {est:?}, true {truth:e}");
+                assert!(
+                    (0.9..=1.1).contains(&r),
+                    "theta {theta}, step {k}, dt {dt}: estimate {est:?}, true {truth:e}"
+                );
             }
         }
     }
@@ -226,8 +253,18 @@ mod tests {
             .with("ymax", VelocityBc::NoSlip)
             .with("zmin", VelocityBc::NoSlip)
             .with("zmax", VelocityBc::NoSlip);
-        let stabilisation = Stabilisation { tau_dt: false, ..Default::default() };
-        let params = FluidParams { rho: 1.0, mu: 0.01, theta, newton: tight_newton(), stabilisation, ..Default::default() };
+        let stabilisation = Stabilisation {
+            tau_dt: false,
+            ..Default::default()
+        };
+        let params = FluidParams {
+            rho: 1.0,
+            mu: 0.01,
+            theta,
+            newton: tight_newton(),
+            stabilisation,
+            ..Default::default()
+        };
         FluidSolver::new(mesh, params, bcs).unwrap()
     }
 
@@ -259,7 +296,10 @@ mod tests {
             }
             eprintln!("backward Euler, dt {dt}: estimate / true local error {ratios:.3?}");
             assert_eq!(ratios.len(), 3);
-            assert!(ratios.iter().all(|r| (1.0 / 3.0..=3.0).contains(r)), "dt {dt}: {ratios:?}");
+            assert!(
+                ratios.iter().all(|r| (1.0 / 3.0..=3.0).contains(r)),
+                "dt {dt}: {ratios:?}"
+            );
         }
     }
 
@@ -284,13 +324,21 @@ mod tests {
     fn courant_rate_is_openfoams() {
         let mut s = channel(1.0);
         s.set_velocity(|_| Vector3::new(1.0, 0.0, 0.0));
-        assert!((s.courant_rate() - 4.0).abs() < 1e-12, "{}", s.courant_rate());
+        assert!(
+            (s.courant_rate() - 4.0).abs() < 1e-12,
+            "{}",
+            s.courant_rate()
+        );
         let mesh = HexMesh::structured_box([4, 8, 8], [0.0; 3], [1.0; 3]);
         let bcs = ["xmin", "xmax", "ymin", "ymax", "zmin", "zmax"]
             .iter()
             .fold(FluidBcs::default(), |b, p| b.with(p, VelocityBc::NoSlip));
         let mut s = FluidSolver::new(mesh, FluidParams::default(), bcs).unwrap();
         s.set_velocity(|_| Vector3::new(1.0, 1.0, 1.0));
-        assert!((s.courant_rate() - 20.0).abs() < 1e-12, "{}", s.courant_rate());
+        assert!(
+            (s.courant_rate() - 20.0).abs() < 1e-12,
+            "{}",
+            s.courant_rate()
+        );
     }
 }
