@@ -166,9 +166,9 @@ fn a_prescribed_flow_refuses_adaptive_steps() {
     );
 }
 
-/// Fixed steps: dt is deltaT in every row, the estimate is NaN until the
-/// Crank–Nicolson predictor has its two past states and finite after,
-/// nothing is rejected.
+/// Fixed steps: dt is deltaT in every row, the estimate is 0 (none) until
+/// the Crank–Nicolson predictor has its two past states and positive
+/// after, nothing is rejected.
 #[test]
 fn a_fixed_step_monitor_has_the_time_step_columns() {
     let (_tmp, c) = channel("", None);
@@ -177,7 +177,7 @@ fn a_fixed_step_monitor_has_the_time_step_columns() {
     assert!(m.column("dt").unwrap().iter().all(|&d| d == 0.001));
     let e = m.column("time_error_estimate").unwrap();
     assert!(
-        e[0].is_nan() && e[1].is_nan() && e[2..].iter().all(|x| x.is_finite() && *x > 0.0),
+        e[0] == 0.0 && e[1] == 0.0 && e[2..].iter().all(|x| x.is_finite() && *x > 0.0),
         "{e:?}"
     );
     assert!(m

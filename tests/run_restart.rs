@@ -122,9 +122,8 @@ fn assert_same_monitor(a: &Path, b: &Path) {
             if name.starts_with("t_") || name == "wall_seconds" {
                 continue;
             }
-            // NaN (no time error estimate yet) on both sides is equal.
             assert!(
-                (x[j] - y[j]).abs() <= TOL * (1.0 + x[j].abs()) || (x[j].is_nan() && y[j].is_nan()),
+                (x[j] - y[j]).abs() <= TOL * (1.0 + x[j].abs()),
                 "row {k}, {name}: {} vs {}",
                 x[j],
                 y[j]

@@ -781,9 +781,10 @@ fn columns(scene: &Scene, r: &StepRecord) -> Vec<(String, f64)> {
     ];
     let push = |c: &mut Vec<(String, f64)>, n: &str, v: f64| c.push((n.to_string(), v));
     if scene.fluid.is_some() {
-        // NaN: no estimate (the first steps; a fixed-step run estimates too).
+        // 0 (as every not-applicable column; NaN means a broken value):
+        // no estimate yet. A fixed-step run estimates too.
         let e = r.fluid.as_ref().and_then(|s| s.time_error);
-        push(&mut c, "time_error_estimate", e.unwrap_or(f64::NAN));
+        push(&mut c, "time_error_estimate", e.unwrap_or(0.0));
         push(&mut c, "rejected_steps", r.rejected as f64);
     }
     if let Some(f) = &scene.fluid {
