@@ -101,7 +101,11 @@ mod tests {
     fn reads_convection_switch_and_refuses_unknown_keys() {
         let d = case_with("solvers { }\nnativeFluid\n{\n    convection off;\n}\n");
         let s = NativeFluidSettings::read(d.path()).unwrap();
-        assert!(!s.convection);
+        assert!(!s.convection && s.tau == TauTime::WithDt);
+        let d = case_with("nativeFluid\n{\n    tau withoutDt;\n}\n");
+        let mut p = FluidParams::default();
+        NativeFluidSettings::read(d.path()).unwrap().apply(&mut p);
+        assert!(p.stabilisation.tau_time == TauTime::WithoutDt && p.convection);
         let d = case_with("solvers { }\n");
         assert_eq!(
             NativeFluidSettings::read(d.path()).unwrap(),
