@@ -75,8 +75,11 @@ fn export(path: &Path, piece: UnstructuredGridPiece) -> Result<(), OutputError> 
         data: DataSet::inline(piece),
     };
     let vtk_err = |e: &dyn std::fmt::Display| OutputError::Vtk { path: path.to_path_buf(), message: e.to_string() };
-    // zlib level 1: files a third the size for little write time.
-    let xml = vtk.try_into_xml_format(Compressor::ZLib, 1).map_err(|e| vtk_err(&e))?;
+    // zlib level 3 with the zlib-rs backend (Cargo.toml): files a third
+    // the size. vtkio feeds the encoder one value at a time, and flate2's
+    // default miniz backend zeroes its 32 kB output buffer on every such
+    // write: 0.78 s against 0.27 s for three 48x16x16 writes, same size.
+    let xml = vtk.try_into_xml_format(Compressor::ZLib, 3).map_err(|e| vtk_err(&e))?;
     let mut bytes = Vec::new();
     xml.write(&mut bytes).map_err(|e| vtk_err(&e))?;
     write_atomic(path, &bytes)
