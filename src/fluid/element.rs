@@ -33,7 +33,10 @@
 //! stabilisation, and so the discrete steady state, no longer depends on
 //! the time step (with dt in tau, a smaller dt weakens SUPG/PSPG, and the
 //! flow at the same time differs by more than the time error).
-//! The Jacobian is exact except for the dependence of tau on u.
+//! The Jacobian is exact, including the dependence of tau on |u| (at the
+//! kinks of tau's max/min the branch taken): without that term Newton
+//! contracts only linearly once SUPG/PSPG matter (measured on the obstacle
+//! at h = 1/16, dt = 5e-2, Courant 0.8: about 0.1 per iteration).
 
 use crate::mesh::{hex8_shape, hex8_shape_deriv};
 
@@ -292,6 +295,23 @@ pub fn tau(rho: f64, mu: f64, sigma: f64, h: f64, speed: f64) -> (f64, f64) {
     (tau_m, tau_c)
 }
 
+/// The derivatives (d tau_M / d|u|, d tau_C / d|u|) of [`tau`] (one-sided
+/// at the kinks of its max/min: the branch `tau` takes).
+#[inline]
+fn tau_speed_derivative(rho: f64, mu: f64, sigma: f64, h: f64, speed: f64) -> (f64, f64) {
+    let nu = mu / rho;
+    let visc = 4.0 * nu / M_K;
+    let a = (sigma * h * h).max(visc);
+    let b = 2.0 * speed * h;
+    let dtm = if b > visc { -h * h * 2.0 * h / ((a + b) * (a + b)) } else { 0.0 };
+    let dtc = if M_K * speed * speed * h * h / (4.0 * nu) < 0.5 * speed * h {
+        rho * M_K * speed * h * h / (2.0 * nu)
+    } else {
+        rho * 0.5 * h
+    };
+    (dtm, dtc)
+}
+
 /// Adds the element residual `r` (32) and, if `k` is given, the Jacobian
 /// `k[row][col]` (32 x 32) of one element.
 #[cfg(test)]
@@ -395,6 +415,30 @@ pub(crate) fn element_kernel_with(
                 w * (n[l] * div + tau_p * (dx[l][0] * rm[0] + dx[l][1] * rm[1] + dx[l][2] * rm[2]));
         }
         let Some(k) = k.as_deref_mut() else { continue };
+        if newton && speed > 0.0 {
+            // tau(|u|) linearised: d r / d tau times d tau / d u_b, with
+            // d|u|/du_j = u_j / |u| at the Gauss point and du/du_b = N_b.
+            let (dtm, dtc) = tau_speed_derivative(rho, mu, sigma_tau, h, speed);
+            let dm = if p.supg { dtm } else { 0.0 };
+            let dp = if p.pspg { dtm / rho } else { 0.0 };
+            let dc = if p.grad_div { dtc } else { 0.0 };
+            let unit = [u[0] / speed, u[1] / speed, u[2] / speed];
+            for an in 0..8 {
+                let mut s = [0.0; 4];
+                for i in 0..3 {
+                    s[i] = w * (dm * adv[an] * rm[i] + dc * dx[an][i] * div);
+                }
+                s[3] = w * dp * (dx[an][0] * rm[0] + dx[an][1] * rm[1] + dx[an][2] * rm[2]);
+                for (i, si) in s.iter().enumerate() {
+                    let row = &mut k[4 * an + i];
+                    for bn in 0..8 {
+                        for j in 0..3 {
+                            row[4 * bn + j] += si * unit[j] * n[bn];
+                        }
+                    }
+                }
+            }
+        }
         let tr = th * rho;
         for bn in 0..8 {
             // dRM_i/du_bj = mb delta_ij + (Newton) tr N_b G_ij
@@ -474,8 +518,8 @@ mod tests {
 
     #[test]
     fn pressure_columns_exact_in_convective_regime() {
-        // tau depends on |u| (not linearised) but not on p: the pressure
-        // columns must match a difference quotient to round-off.
+        // tau depends on |u| but not on p: the pressure columns must
+        // match a difference quotient to round-off.
         let p = KernelParams {
             rho: 1.3,
             mu: 0.05,
@@ -586,6 +630,48 @@ mod tests {
                     k[row][col]
                 );
             }
+        }
+    }
+
+    /// In the convective regime (tau_M and tau_C set by |u| at every
+    /// Gauss point, away from the kinks) every column matches a difference
+    /// quotient: the tau(|u|) terms are in the Jacobian.
+    #[test]
+    fn jacobian_exact_in_convective_regime() {
+        for tau_time in [TauTime::WithDt, TauTime::WithoutDt] {
+            let p = KernelParams {
+                rho: 1.3,
+                mu: 0.05,
+                theta: 0.5,
+                inv_dt: 10.0,
+                supg: true,
+                pspg: true,
+                grad_div: true,
+                tau_time,
+                newton: true,
+                convection: true,
+            };
+            let e = sample_element();
+            let mut r0 = [0.0; 32];
+            let mut k = Box::new([[0.0; 32]; 32]);
+            element_kernel(&p, &e, &mut r0, Some(&mut k));
+            let scale = k.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let h = 1e-6;
+            let mut worst = 0.0f64;
+            for col in 0..32 {
+                let mut ep = sample_element();
+                let mut em = sample_element();
+                ep.q[col / 4][col % 4] += h;
+                em.q[col / 4][col % 4] -= h;
+                let (mut rp, mut rm) = ([0.0; 32], [0.0; 32]);
+                element_kernel(&p, &ep, &mut rp, None);
+                element_kernel(&p, &em, &mut rm, None);
+                for row in 0..32 {
+                    let fd = (rp[row] - rm[row]) / (2.0 * h);
+                    worst = worst.max((fd - k[row][col]).abs() / scale);
+                }
+            }
+            assert!(worst < 1e-7, "{tau_time:?}: worst relative difference {worst:e}");
         }
     }
 
