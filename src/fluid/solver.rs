@@ -114,7 +114,7 @@ pub struct NewtonParams {
     /// one step changes, far below the time discretisation error, without
     /// solving to an absolute residual the extrapolated start already
     /// nearly meets; the first solve of such a step stops at relative
-    /// residual `forcing_max`, later ones at `forcing_later`. Default 1e-4:
+    /// residual `forcing_first`, later ones at `forcing_later`. Default 1e-4:
     /// on the obstacle at 24x8x8 (40 steps) the velocity error against
     /// exact Newton is 6.5e-8 for 1e-5, 1e-4 and 1e-3 alike, five decades
     /// below the time discretisation error at dt = 1e-3 (7.4e-3, from dt
@@ -134,9 +134,19 @@ pub struct NewtonParams {
     /// min(forcing_max, 0.9 (|r_k| / |r_{k-1}|)^2))` (Eisenstat–Walker
     /// choice 2; `eta_0 = forcing_max`), never below the solver's own rtol;
     /// with [`NewtonParams::step_tol`] (transient steps) `eta_0 =
-    /// forcing_max`, `eta_k = forcing_later`. 0 solves every system to the solver's rtol. Default
+    /// max(forcing_first, forcing_max)`, `eta_k = max(forcing_later,
+    /// forcing_max)`. 0 solves every system to the solver's rtol. Default
     /// 1e-4.
     pub forcing_max: f64,
+    /// Relative linear tolerance of the first solve of a step under
+    /// [`NewtonParams::step_tol`]. The step test needs two updates anyway
+    /// (it measures their contraction), so a tight first solve only moves
+    /// work from the second one. Default 1e-2, measured on the obstacle:
+    /// at h = 1/16, dt = 1e-3 (30 steps) 679 FGMRES iterations in 89
+    /// solves against 664 in 61 with 1e-4 (same time); at h = 1/16, dt =
+    /// 5e-2 (Courant 0.8, 10 steps, three to four Newton iterations a
+    /// step) 474 in 35 against 590 in 34, CPU time 7.4 s against 9.6 s.
+    pub forcing_first: f64,
     /// Relative linear tolerance of the second and later solves of a step
     /// under [`NewtonParams::step_tol`] (with `forcing_max > 0`). Their
     /// updates are ~1e-2 of the first (measured on the obstacle), so a
@@ -192,6 +202,7 @@ impl Default for NewtonParams {
             divergence_factor: 1e8,
             jacobian: JacobianUpdate::default(),
             forcing_max: 1e-4,
+            forcing_first: 1e-2,
             forcing_later: 1e-2,
             extrapolate: true,
             fixed_iterations: None,
@@ -658,7 +669,7 @@ impl StepPlan {
         } else if np.forcing_max > 0.0 && self.step_test {
             // The velocity test, not the residual, ends the step.
             if it == 0 {
-                np.forcing_max
+                np.forcing_first.max(np.forcing_max)
             } else {
                 np.forcing_later.max(np.forcing_max)
             }
