@@ -14,6 +14,8 @@ pub struct Monitor {
     path: PathBuf,
     file: File,
     columns: usize,
+    /// Rows [`Monitor::resume`] cut off (later than its time, or torn).
+    dropped: usize,
 }
 
 impl Monitor {
@@ -33,6 +35,7 @@ impl Monitor {
             path,
             file,
             columns: header.len(),
+            dropped: 0,
         })
     }
 
@@ -75,7 +78,13 @@ impl Monitor {
         }
         let limit = keep_until + 1e-9 * keep_until.abs();
         let mut keep = first.len();
+        let mut dropped = 0;
+        let mut cut = false;
         for l in lines {
+            if cut {
+                dropped += 1;
+                continue;
+            }
             let t = std::str::from_utf8(l)
                 .ok()
                 .filter(|_| l.ends_with(b"\n"))
@@ -83,7 +92,10 @@ impl Monitor {
                 .and_then(|x| x.trim().parse::<f64>().ok());
             match t {
                 Some(t) if t <= limit => keep += l.len(),
-                _ => break,
+                _ => {
+                    cut = true;
+                    dropped += 1;
+                }
             }
         }
         let file = OpenOptions::new()
@@ -95,7 +107,13 @@ impl Monitor {
             path,
             file,
             columns: header.len(),
+            dropped,
         })
+    }
+
+    /// The rows a [`Monitor::resume`] cut off (0 for a new monitor).
+    pub fn dropped_rows(&self) -> usize {
+        self.dropped
     }
 
     pub fn path(&self) -> &Path {
@@ -190,6 +208,7 @@ mod tests {
         assert!(m.row(&[1.0]).is_err());
         drop(m);
         let mut m = Monitor::resume(&path, &["time", "flux"], 0.2).unwrap();
+        assert_eq!(m.dropped_rows(), 2);
         m.row(&[0.3, 2.0]).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         let lines: Vec<&str> = text.lines().collect();

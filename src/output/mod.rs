@@ -7,6 +7,7 @@
 pub mod csv;
 pub mod pvd;
 pub mod restart;
+pub mod rundir;
 pub mod scene;
 pub mod vtu;
 
@@ -15,6 +16,7 @@ use std::path::{Path, PathBuf};
 
 pub use csv::{Monitor, MonitorTable};
 pub use pvd::PvdSeries;
+pub use rundir::{start_fresh, RunLock};
 pub use scene::{write_beams_vtu, write_fluid_vtu};
 pub use restart::{read_restart, read_restart_meta, write_restart, Arrays};
 pub use vtu::{write_hex_vtu, write_polyline_vtu, Field, FieldData};
@@ -54,6 +56,11 @@ pub enum OutputError {
     },
     #[error("{path}: {message}")]
     Restart { path: PathBuf, message: String },
+    #[error(
+        "{}: another fbi run (PID {pid}) is writing this output directory; wait for it to end or stop it (kill {pid})",
+        path.display()
+    )]
+    Locked { path: PathBuf, pid: u32 },
 }
 
 /// A temporary sibling of `path` (same directory, so the rename is atomic).

@@ -125,7 +125,29 @@ pub(super) struct StepRecord {
 /// series, fresh or continued from a restart file), the start written, one
 /// `Run::step` per time step until the end or a stop signal, and the
 /// summary.
-pub fn run_scene(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSummary> {
+pub fn run_scene(scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSummary> {
+    let _lock = lock_output(&scene.case)?;
+    run_locked(scene, opts)
+}
+
+/// The output directory of a case's native run.
+pub fn native_output(case: &Path) -> PathBuf {
+    case.join("fbi/native")
+}
+
+/// Takes the lock of the case's native output directory for this process
+/// (refused while another run holds it; a stale lock is taken over with a
+/// note on stderr).
+pub fn lock_output(case: &Path) -> anyhow::Result<crate::output::RunLock> {
+    let l = crate::output::RunLock::acquire(&native_output(case))?;
+    if let Some(n) = l.note {
+        eprintln!("fbi: note: {n}");
+    }
+    Ok(l.lock)
+}
+
+/// [`run_scene`] with the output lock already held by the caller.
+pub(super) fn run_locked(mut scene: Scene, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let wall = Instant::now();
     let mut run = Run::set_up(&mut scene, opts)?;
     if run.summary.restarted_from.is_none() {
@@ -167,10 +189,15 @@ impl Run {
     /// the monitor and the series: new, or resumed at a restart time.
     fn set_up(scene: &mut Scene, opts: &RunOptions) -> anyhow::Result<Run> {
         let case = scene.case.clone();
-        let out = case.join("fbi/native");
+        let out = native_output(&case);
+        let mut stepping = Stepping::of(scene, opts)?;
+        if opts.restart.is_none() {
+            if let Some(n) = crate::output::start_fresh(&out)? {
+                eprintln!("fbi: note: {n}");
+            }
+        }
         std::fs::create_dir_all(&out)
             .with_context(|| format!("cannot create {}", out.display()))?;
-        let mut stepping = Stepping::of(scene, opts)?;
         for w in setup_warnings(scene) {
             eprintln!("fbi: warning: {w}");
         }
@@ -182,6 +209,9 @@ impl Run {
                 let r = resume(&out, at, scene, &mut stepping)?;
                 let monitor = Monitor::resume(out.join("monitor.csv"), &names, r.time)?;
                 let pvd = PvdSeries::resume(out.join("run.pvd"), r.time)?;
+                if let Some(n) = r.note(monitor.dropped_rows()) {
+                    eprintln!("fbi: note: {n}");
+                }
                 (r.step, Some(r.time), r.replayed, monitor, pvd)
             }
             None => (
@@ -439,6 +469,61 @@ struct Resumed {
     time: f64,
     /// Steps recomputed (without output) to reach `step`.
     replayed: u64,
+    /// Files of later steps removed: the first `restart_files` restart
+    /// files, then VTU files.
+    discarded: Vec<PathBuf>,
+    restart_files: usize,
+}
+
+impl Resumed {
+    /// The note that names what the restart discards (None: nothing).
+    fn note(&self, dropped_rows: usize) -> Option<String> {
+        let name = |p: &PathBuf| p.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        let group = |what: &str, files: &[PathBuf]| match files {
+            [] => None,
+            [one] => Some(format!("1 {what} file ({})", name(one))),
+            [first, .., last] => Some(format!("{} {what} files ({} … {})", files.len(), name(first), name(last))),
+        };
+        let (restart, vtu) = self.discarded.split_at(self.restart_files);
+        let parts: Vec<String> = [
+            group("restart", restart),
+            group("VTU", vtu),
+            (dropped_rows > 0).then(|| format!("{dropped_rows} monitor.csv rows")),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        (!parts.is_empty()).then(|| {
+            format!(
+                "--restart from t = {} (step {}) discards what the previous run wrote after it: {}",
+                self.time,
+                self.step,
+                parts.join(", ")
+            )
+        })
+    }
+}
+
+/// The series' VTU files (`fluid_NNNNNN.vtu`, `beams_NNNNNN.vtu`) of steps
+/// after `step`, sorted.
+fn later_vtu_files(out: &Path, step: u64) -> anyhow::Result<Vec<PathBuf>> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(out).with_context(|| format!("cannot read {}", out.display()))? {
+        let p = e?.path();
+        let Some(n) = p.file_name().and_then(|n| n.to_str()) else {
+            continue;
+        };
+        let k = n
+            .strip_suffix(".vtu")
+            .and_then(|n| n.strip_prefix("fluid_").or_else(|| n.strip_prefix("beams_")))
+            .filter(|d| d.len() == 6)
+            .and_then(|d| d.parse::<u64>().ok());
+        if k.is_some_and(|k| k > step) {
+            v.push(p);
+        }
+    }
+    v.sort();
+    Ok(v)
 }
 
 /// Restores the scene at the written time `at`. A time outside the write
@@ -517,16 +602,25 @@ fn resume(
         current_time(scene),
         target.step - from.step
     );
-    // Restart files after this time belong to the discarded future.
+    // Restart and VTU files after this time belong to the discarded future.
+    let mut discarded = Vec::new();
     for (p, later) in files {
         if later.step > target.step {
             std::fs::remove_file(&p).with_context(|| format!("cannot remove {}", p.display()))?;
+            discarded.push(p);
         }
+    }
+    let restart_files = discarded.len();
+    for p in later_vtu_files(out, target.step)? {
+        std::fs::remove_file(&p).with_context(|| format!("cannot remove {}", p.display()))?;
+        discarded.push(p);
     }
     Ok(Resumed {
         step: target.step,
         time: target.time,
         replayed: target.step - from.step,
+        restart_files,
+        discarded,
     })
 }
 

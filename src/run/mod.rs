@@ -23,7 +23,7 @@ pub mod scene;
 mod stepping;
 pub mod timestep;
 
-pub use driver::{install_stop_handler, run_scene, RunOptions, RunSummary};
+pub use driver::{install_stop_handler, lock_output, native_output, run_scene, RunOptions, RunSummary};
 pub use error::{LastGood, RunError, StepFailure};
 pub use profile::{peak_memory_bytes, reset_peak_memory, Profile};
 pub use restart::RestartAt;
@@ -34,10 +34,11 @@ pub use scene::{
 /// Reads, builds and runs a case on the native path (the build counts as
 /// the profile's set-up).
 pub fn run_case(case: &std::path::Path, opts: &RunOptions) -> anyhow::Result<RunSummary> {
+    let _lock = driver::lock_output(case)?;
     let t = std::time::Instant::now();
     let scene = build_scene(case, opts.end_time)?;
     let setup = t.elapsed().as_secs_f64();
-    let mut s = run_scene(scene, opts)?;
+    let mut s = driver::run_locked(scene, opts)?;
     s.profile.setup_seconds = setup;
     s.profile.wall_seconds += setup;
     s.wall_seconds += setup;
