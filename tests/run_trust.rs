@@ -204,3 +204,67 @@ fn one_run_per_output_directory() {
     );
     assert!(!lock.exists(), "the lock outlives its run");
 }
+
+/// Regression (issue 17): `nx 100000` allocated for 24 s and aborted with
+/// "memory allocation of 216 bytes failed" (exit 134). The estimate is
+/// printed and checked before the mesh is built. (200 GB: a machine with
+/// more available memory would run it.)
+#[test]
+fn a_mesh_too_large_for_memory_is_refused_before_allocation() {
+    let (_t, case) = channel("0.001");
+    common::set_cells(&case, [100_000, 8, 8]);
+    let o = run(&case, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("the native run needs about 199 GB for 6400000 cells (32400324 unknowns, block FGMRES), more than the"),
+        "{e}"
+    );
+    assert!(
+        e.contains("available (MemAvailable") && e.contains("--no-memory-check"),
+        "{e}"
+    );
+    assert!(
+        !e.contains("panicked") && !e.contains("memory allocation"),
+        "{e}"
+    );
+    assert!(!out_dir(&case).exists(), "a refused run wrote output");
+}
+
+/// The estimate of a run that fits is printed, and `--no-memory-check`
+/// is accepted.
+#[test]
+fn the_memory_estimate_is_printed_at_the_start() {
+    let (_t, case) = channel("0.001");
+    let o = run(&case, &["--no-memory-check"]);
+    ok(&o, "run");
+    let e = stderr(&o);
+    assert!(
+        e.contains("fbi: memory: about 22 MB for 24 cells (252 unknowns, direct LU); ")
+            && e.contains(" available"),
+        "{e}"
+    );
+}
+
+/// Regression (issue 17): nx = ny = nz = 1e5 (1e15 cells) aborted with a
+/// 24 PB allocation; the cell count is refused where the block is given.
+#[test]
+fn cell_counts_past_32_bit_labels_are_refused_by_block() {
+    let (_t, case) = channel("0.001");
+    common::set_cells(&case, [100_000, 100_000, 100_000]);
+    let dict = case.join("system/blockMeshDict");
+    let text = std::fs::read_to_string(&dict).unwrap();
+    let line = text[..text.find("hex (").unwrap()].matches('\n').count() + 1;
+    for args in [vec!["run"], vec!["mesh"], vec!["run", "--no-memory-check"]] {
+        let mut a = args.clone();
+        a.insert(1, case.to_str().unwrap());
+        let o = fbi(&a);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(
+            e.contains(&format!("blockMeshDict:{line}:"))
+                && e.contains("blocks[0]: 100000 x 100000 x 100000 cells take the mesh past 2147483647 cells or points"),
+            "{args:?}: {e}"
+        );
+    }
+}

@@ -54,6 +54,11 @@ pub enum Command {
         /// appended to).
         #[arg(long, value_name = "latest|TIME")]
         restart: Option<crate::run::RestartAt>,
+        /// Native only: run even when the memory estimate (printed at the
+        /// start, from the mesh size and the linear solver) exceeds the
+        /// available memory (MemAvailable).
+        #[arg(long)]
+        no_memory_check: bool,
     },
     /// Serve an OpenFOAM run started by hand as its beam sidecar (the case's
     /// fvOptions must have an fbiMomentumSource entry).
@@ -144,10 +149,11 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         Command::Run { case, end_time, fluid: Fluid::Openfoam, np, exchange, .. } => openfoam::run(&case, end_time, np, exchange),
         Command::Sidecar { case } => openfoam::sidecar(&case),
         Command::Compare { case, json, rerun, end_time, np } => openfoam::compare(&case, json, rerun, end_time, np),
-        Command::Run { case, end_time, profile, restart, .. } => {
+        Command::Run { case, end_time, profile, restart, no_memory_check, .. } => {
             let opts = crate::run::RunOptions {
                 end_time,
                 restart,
+                check_memory: !no_memory_check,
                 progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
             };
             crate::run::install_stop_handler();

@@ -57,6 +57,9 @@ pub struct RunOptions {
     /// is read from its restart file, the monitor and the PVD series keep
     /// what they hold up to that time and are appended to.
     pub restart: Option<RestartAt>,
+    /// Refuse a run whose memory estimate exceeds the available memory
+    /// ([`super::memory`]; `fbi run` without `--no-memory-check`).
+    pub check_memory: bool,
 }
 
 /// What a run did.

@@ -16,6 +16,7 @@
 
 pub mod driver;
 pub mod error;
+pub mod memory;
 pub mod prescribed;
 pub mod profile;
 pub mod restart;
@@ -35,6 +36,7 @@ pub use scene::{
 /// the profile's set-up).
 pub fn run_case(case: &std::path::Path, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let _lock = driver::lock_output(case)?;
+    memory::check_case(case, opts.check_memory)?;
     let t = std::time::Instant::now();
     let scene = build_scene(case, opts.end_time)?;
     let setup = t.elapsed().as_secs_f64();

@@ -670,6 +670,11 @@ pub fn ensure_polymesh(env: &FoamEnv, case: &Path) -> Result<(), LaunchError> {
 /// Runs the case with OpenFOAM and the beam sidecar (see the module doc).
 pub fn run_openfoam(case: &Path, opts: &OpenFoamOptions) -> Result<OpenFoamSummary, LaunchError> {
     let wall = Instant::now();
+    // One run per case: the lock covers the case edits and fbi/openfoam.
+    let lock = crate::output::RunLock::acquire(&case.join("fbi/openfoam")).map_err(SidecarError::from)?;
+    if let Some(n) = &lock.note {
+        eprintln!("fbi: note: {n}");
+    }
     let env = FoamEnv::detect()?;
     for f in CaseEdits::recover(case)? {
         eprintln!("fbi: restored {} left by an interrupted run", f.display());
@@ -826,6 +831,10 @@ pub fn run_sidecar(case: &Path) -> Result<ServeSummary, LaunchError> {
         message: "no fbiMomentumSource entry: add one (see adapters/openfoam/README.md) or use `fbi run CASE --fluid openfoam`".into(),
     })?;
     let control = Control::read(case)?;
+    let lock = crate::output::RunLock::acquire(&case.join("fbi/openfoam")).map_err(SidecarError::from)?;
+    if let Some(n) = &lock.note {
+        eprintln!("fbi: note: {n}");
+    }
     let mut sidecar = Sidecar::new(case, &control, &case.join("fbi/openfoam"))?;
     // No Exchange::prepare: the solver may be connecting already; stale
     // frames of dead runs are skipped by connect.

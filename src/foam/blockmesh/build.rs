@@ -8,7 +8,7 @@ use nalgebra::Point3;
 
 use super::edges::{Arc, Curve, EdgeShape, PolyLine, SMALL};
 use super::v3::{add, mag_sqr, scale, sub, V3};
-use super::{BlockMeshError, BlockMeshSpec, BlockSpec};
+use super::{BlockMeshError, BlockMeshSpec, BlockSpec, MeshSize, MAX_LABEL};
 use crate::mesh::{BoundaryFace, HexMesh, Patch, HEX_FACES, HEX_NODE_XI};
 
 type Result<T> = std::result::Result<T, BlockMeshError>;
@@ -57,6 +57,7 @@ impl BlockMeshSpec {
     /// checks of the cells.
     pub fn build(&self) -> Result<HexMesh> {
         self.check_indices()?;
+        self.size()?;
         let curves = self.curved_edges();
         self.check_edges_on_blocks()?;
         let raw = self.raw_points(&curves);
@@ -355,6 +356,36 @@ impl BlockMeshSpec {
             }
         }
         Ok(())
+    }
+
+    /// The number of cells and (at most, before merging shared faces) of
+    /// points, counted without building anything; an error naming the
+    /// block that takes a count past [`MAX_LABEL`] (or past u64).
+    pub fn size(&self) -> Result<MeshSize> {
+        let (mut cells, mut points) = (0u64, 0u64);
+        for (b, blk) in self.blocks.iter().enumerate() {
+            let n = blk.cells.map(|c| c as u64);
+            let c = n[0].checked_mul(n[1]).and_then(|x| x.checked_mul(n[2]));
+            let p = (n[0] + 1).checked_mul(n[1] + 1).and_then(|x| x.checked_mul(n[2] + 1));
+            let total = c
+                .and_then(|c| cells.checked_add(c))
+                .zip(p.and_then(|p| points.checked_add(p)));
+            match total {
+                Some((c, p)) if c <= MAX_LABEL && p <= MAX_LABEL => (cells, points) = (c, p),
+                _ => {
+                    return Err(BlockMeshError::Invalid {
+                        at: self.loc(blk.span),
+                        entry: format!("blocks[{b}]"),
+                        message: format!(
+                            "{} x {} x {} cells take the mesh past {MAX_LABEL} cells or points \
+                             (OpenFOAM's 32-bit labels, the largest mesh fbi builds)",
+                            n[0], n[1], n[2]
+                        ),
+                    })
+                }
+            }
+        }
+        Ok(MeshSize { cells, points })
     }
 
     /// What the dictionary reader guarantees, checked again for specs built

@@ -111,6 +111,18 @@ pub enum BlockMeshError {
     Parse(#[from] crate::foam::FoamError),
 }
 
+/// The largest count of cells or points a blockMeshDict may give:
+/// OpenFOAM's (default, 32-bit) `label`.
+pub const MAX_LABEL: u64 = i32::MAX as u64;
+
+/// The size of a blockMesh mesh, known before it is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MeshSize {
+    pub cells: u64,
+    /// Points before blocks sharing faces are merged (exact for one block).
+    pub points: u64,
+}
+
 /// A block: 8 vertex indices (OpenFOAM hex order), cells per direction,
 /// and the grading of its 12 edges (blockMesh's edge numbering: 0-3 along
 /// the first direction, 4-7 the second, 8-11 the third).
