@@ -97,6 +97,22 @@ fn table() -> Vec<Bad> {
             "controlDict",
         ),
         b(
+            "controlDict deltaT misspelt (a did-you-mean at the typo)",
+            "channel",
+            "system/controlDict",
+            Replace("deltaT          0.001;", "deltaTT         0.001;"),
+            Of("deltaTT"),
+            "deltaT: missing entry; found 'deltaTT': did you mean 'deltaT'?",
+        ),
+        b(
+            "controlDict deltaT longer than the run (was: 0 steps, exit 0)",
+            "channel",
+            "system/controlDict",
+            Replace("deltaT          0.001;", "deltaT          0.01;"),
+            Of("deltaT "),
+            "deltaT 0.01 is longer than the run (endTime 0.003 - startTime 0 = 0.003): no whole step fits",
+        ),
+        b(
             "controlDict deltaT zero",
             "channel",
             "system/controlDict",

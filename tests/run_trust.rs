@@ -268,3 +268,262 @@ fn cell_counts_past_32_bit_labels_are_refused_by_block() {
         );
     }
 }
+
+/// A copy of the obstacle at 6 x 2 x 2 cells to t = 0.002.
+fn obstacle() -> (tempfile::TempDir, PathBuf) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
+    let (tmp, dir) = common::copy_case(&src);
+    common::set_cells(&dir, [6, 2, 2]);
+    common::set_control(&dir, "endTime", "0.002");
+    (tmp, dir)
+}
+
+fn line_of(file: &Path, needle: &str) -> usize {
+    let text = std::fs::read_to_string(file).unwrap();
+    text[..text.find(needle).unwrap()].matches('\n').count() + 1
+}
+
+/// Regression (issue 17): `deltaT` larger than `endTime` printed
+/// "0 steps to t = 0" and exited 0; `--end-time inf` ran forever.
+#[test]
+fn a_run_shorter_than_one_step_or_endless_is_refused() {
+    let (_t, case) = channel("0.0005");
+    let o = run(&case, &[]);
+    let e = stderr(&o);
+    let line = line_of(&case.join("system/controlDict"), "deltaT ");
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains(&format!(
+            "controlDict:{line}:1: deltaT: deltaT 0.001 is longer than the run (endTime 0.0005 - startTime 0 = 0.0005): no whole step fits"
+        )),
+        "{e}"
+    );
+    let (_t, case) = channel("0.002");
+    let o = run(&case, &["--end-time", "0.0004"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("--end-time 0.0004: deltaT 0.001 is longer than the run"),
+        "{e}"
+    );
+    for bad in ["--end-time=inf", "--end-time=-inf", "--end-time=nan"] {
+        let o = run(&case, &[bad]);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {e}");
+        assert!(e.contains("is not a finite time"), "{bad}: {e}");
+    }
+    assert!(!out_dir(&case).exists(), "a refused run wrote output");
+}
+
+/// Regression (issue 17): `--np 4` was ignored on the native path.
+#[test]
+fn np_on_the_native_path_is_refused() {
+    let (_t, case) = channel("0.001");
+    let o = run(&case, &["--np", "4"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("--np 4 is for --fluid openfoam"), "{e}");
+    ok(&run(&case, &["--np", "1"]), "--np 1");
+}
+
+/// Regression (issue 17): `fbi run foam-cases/tank-mesh` said "no such
+/// file: no such file".
+#[test]
+fn a_mesh_only_case_says_so() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/tank-mesh");
+    let (_t, case) = common::copy_case(&src);
+    let o = run(&case, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("a mesh-only case") && e.contains("`fbi mesh "),
+        "{e}"
+    );
+    assert!(!e.contains("no such file: no such file"), "{e}");
+    assert!(!out_dir(&case).exists());
+}
+
+/// Regression (issue 17): the obstacle without constant/beamProperties ran
+/// as a plain channel without a word although system/caseSize sets
+/// beamElements; beamProperties' `analysis { endTime }` was ignored
+/// silently in a coupled run.
+#[test]
+fn beams_meant_but_not_run_and_ignored_analysis_end_are_noted() {
+    let (_t, case) = obstacle();
+    let props = case.join("constant/beamProperties");
+    let text = std::fs::read_to_string(&props).unwrap();
+    std::fs::write(&props, text.replace("endTime 0.5;", "endTime 7;")).unwrap();
+    let o = run(&case, &[]);
+    ok(&o, "coupled");
+    let e = stderr(&o);
+    assert!(
+        e.contains("beamProperties: analysis endTime 7 is not used: in a coupled run controlDict's endTime 0.002 ends the beams too"),
+        "{e}"
+    );
+    std::fs::rename(&props, case.join("constant/beamproperties")).unwrap();
+    let o = run(&case, &[]);
+    ok(&o, "fluid alone");
+    let e = stderr(&o);
+    assert!(
+        e.contains("no constant/beamProperties, so this runs the fluid alone, though ")
+            && e.contains("constant/beamproperties looks like a misnamed constant/beamProperties")
+            && e.contains("system/caseSize sets beamElements"),
+        "{e}"
+    );
+}
+
+/// Regression (issue 17): an error with an I/O cause printed it twice
+/// ("X: Not a directory (os error 20): Not a directory (os error 20)").
+#[test]
+fn an_io_error_is_printed_once() {
+    let (_t, case) = channel("0.001");
+    std::fs::create_dir_all(case.join("fbi")).unwrap();
+    std::fs::write(out_dir(&case), "not a directory").unwrap();
+    let o = run(&case, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(e.matches("Not a directory").count(), 1, "{e}");
+}
+
+/// Regression (issue 17): a `run.pvd` that is a directory left a
+/// `.run.pvd.tmpNNN` behind.
+#[test]
+fn a_failed_atomic_write_leaves_no_temporary() {
+    let (_t, case) = channel("0.002");
+    ok(&run(&case, &[]), "first run");
+    let pvd = out_dir(&case).join("run.pvd");
+    std::fs::remove_file(&pvd).unwrap();
+    std::fs::create_dir(&pvd).unwrap();
+    let o = run(&case, &["--restart", "latest", "--end-time", "0.003"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("run.pvd"), "{e}");
+    let left: Vec<String> = std::fs::read_dir(out_dir(&case))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.contains(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+/// Regression (issue 17): binary junk as controlDict was echoed raw to the
+/// terminal.
+#[test]
+fn binary_junk_is_not_echoed_raw() {
+    let (_t, case) = channel("0.001");
+    let junk: Vec<u8> = (0..=255u8).cycle().take(600).collect();
+    std::fs::write(case.join("system/controlDict"), junk).unwrap();
+    let o = run(&case, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8(o.stderr.clone()).expect("stderr is UTF-8");
+    assert!(e.contains("system/controlDict:"), "{e}");
+    let raw: Vec<char> = e
+        .chars()
+        .filter(|c| (c.is_control() && *c != '\n') || *c == '\u{fffd}')
+        .collect();
+    assert!(raw.is_empty(), "raw characters {raw:?} in {e:?}");
+}
+
+/// Regression (issue 17): times were printed as sums of steps
+/// (0.9999999999999999); counts in monitor.csv as floats (`2.1e1`) and
+/// without units.
+#[test]
+fn times_are_whole_steps_and_counts_integers_with_units() {
+    let (_t, case) = channel("1");
+    common::set_control(&case, "deltaT", "0.1");
+    common::set_control(&case, "writeInterval", "5");
+    let o = run(&case, &[]);
+    ok(&o, "run");
+    assert!(stdout(&o).contains("10 steps to t = 1, "), "{}", stdout(&o));
+    let text = std::fs::read_to_string(out_dir(&case).join("monitor.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().map(|l| l.split(',').collect()).collect();
+    let col = |name: &str| rows[0].iter().position(|n| *n == name).unwrap();
+    assert_eq!(rows.last().unwrap()[col("time")], "1e0", "{text}");
+    assert_eq!(rows[3][col("time")], "3e-1", "{text}");
+    for name in [
+        "step",
+        "newton_iterations",
+        "linear_iterations",
+        "rejected_steps",
+    ] {
+        for r in &rows[1..] {
+            assert!(
+                r[col(name)].parse::<u64>().is_ok(),
+                "{name}: {}",
+                r[col(name)]
+            );
+        }
+    }
+    let units: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out_dir(&case).join("monitor.units.json")).unwrap(),
+    )
+    .unwrap();
+    let cols = units["columns"].as_array().unwrap();
+    assert_eq!(cols.len(), rows[0].len());
+    for (c, name) in cols.iter().zip(&rows[0]) {
+        assert_eq!(c["name"], *name);
+    }
+    assert_eq!(cols[col("time")]["unit"], "s");
+    assert_eq!(cols[col("step")]["integer"], true);
+    assert_eq!(cols[col("max_u")]["unit"], "m/s");
+    // The readers of the code read integer columns as before.
+    let t = fbi::output::MonitorTable::read(&out_dir(&case).join("monitor.csv")).unwrap();
+    assert_eq!(
+        t.column("step").unwrap(),
+        (1..=10).map(f64::from).collect::<Vec<_>>()
+    );
+    let pvd = std::fs::read_to_string(out_dir(&case).join("run.pvd")).unwrap();
+    assert!(
+        pvd.contains("timestep=\"1e0\"") && !pvd.contains("9.999"),
+        "{pvd}"
+    );
+}
+
+/// Regression (issue 17): `fbi foam parse-check` on files without a
+/// FoamFile header reported "parsed 0, failed 0, skipped 0" and exit 0.
+#[test]
+fn parse_check_counts_files_without_a_header() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("notes.txt"), "hello\n").unwrap();
+    std::fs::write(d.path().join("Allrun"), "#!/bin/sh\n").unwrap();
+    let o = fbi(&["foam", "parse-check", d.path().to_str().unwrap()]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("no OpenFOAM file to check (2 files, none with a FoamFile header)"),
+        "{e}"
+    );
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/channel/system/controlDict");
+    std::fs::copy(src, d.path().join("controlDict")).unwrap();
+    let o = fbi(&["foam", "parse-check", d.path().to_str().unwrap()]);
+    ok(&o, "parse-check");
+    assert!(
+        stdout(&o).contains("parsed 1, failed 0, skipped 0 (binary)"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(
+        stdout(&o).contains("2 files without a FoamFile header (not checked)"),
+        "{}",
+        stdout(&o)
+    );
+}
+
+/// Regression (issue 17): `<CASE>` had no help text, `--exchange` did not
+/// list its values.
+#[test]
+fn run_help_names_the_case_and_the_exchange_values() {
+    let o = fbi(&["run", "--help"]);
+    ok(&o, "help");
+    let h = stdout(&o);
+    assert!(h.contains("The case directory"), "{h}");
+    assert!(h.contains("[possible values: pipe, file]"), "{h}");
+    assert!(h.contains("--no-memory-check"), "{h}");
+    let o = run(Path::new("x"), &["--exchange", "fifo"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("[possible values: pipe, file]"),
+        "{}",
+        stderr(&o)
+    );
+}

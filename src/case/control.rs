@@ -56,6 +56,9 @@ impl Control {
         let d = read_dict(&file)?;
         let start_time = scalar_or(&file, &d, "startTime", 0.0)?;
         let end_time = scalar(&file, &d, "endTime")?;
+        if !end_time.is_finite() {
+            return Err(value_error(&file, &d, "endTime", format!("endTime must be finite, found {end_time}")));
+        }
         let delta_t = positive(&file, &d, "deltaT")?;
         if end_time < start_time {
             return Err(value_error(&file, &d, "endTime", format!("endTime {end_time} is before startTime {start_time}")));
@@ -79,7 +82,25 @@ impl Control {
             }
         };
         let adaptive = read_adaptive(&file, &d)?;
-        Ok(Control { start_time, end_time, delta_t, write, adaptive })
+        let c = Control { start_time, end_time, delta_t, write, adaptive };
+        if let Some(msg) = c.too_short() {
+            return Err(value_error(&file, &d, "deltaT", msg));
+        }
+        Ok(c)
+    }
+
+    /// Why fixed steps of `deltaT` cannot make this run (a step longer
+    /// than endTime - startTime: "0 steps to t = 0", or one step past
+    /// endTime); None when they can, and always with adaptive steps (the
+    /// first step is cut to land on endTime).
+    pub fn too_short(&self) -> Option<String> {
+        let length = self.end_time - self.start_time;
+        (self.adaptive.is_none() && self.delta_t > length * (1.0 + 1e-9) && length > 0.0).then(|| {
+            format!(
+                "deltaT {} is longer than the run (endTime {} - startTime {} = {length}): no whole step fits",
+                self.delta_t, self.end_time, self.start_time
+            )
+        })
     }
 
     /// Number of time steps from start to end (the last one may be shortened

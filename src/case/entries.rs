@@ -20,11 +20,32 @@ pub fn at(file: &Path, span: Span, key: &str, msg: impl Into<String>) -> FoamErr
     FoamError::at(file, span, key, msg)
 }
 
+/// The error for a missing entry `key`: at the entry of `dict` whose
+/// name is close to `key` with a did-you-mean (`deltaTT` for `deltaT`),
+/// else at the dictionary.
+pub fn missing(file: &Path, dict: &Dict, key: &str) -> FoamError {
+    let close = dict
+        .keys()
+        .into_iter()
+        .filter(|k| *k != key && !k.is_empty())
+        .map(|k| (crate::foam::de::edit_distance(k, key), k))
+        .filter(|(d, _)| *d <= (key.chars().count() / 3).max(2))
+        .min();
+    match close.and_then(|(_, k)| dict.get(k).map(|e| (k, e.span))) {
+        Some((k, span)) => at(file, span, key, format!("missing entry; found '{k}': did you mean '{key}'?")),
+        None => value_error(file, dict, key, "missing entry"),
+    }
+}
+
 /// The single token of a primitive entry.
 pub fn single<'a>(file: &Path, dict: &'a Dict, key: &str) -> Result<&'a Token, FoamError> {
-    let toks = dict
-        .tokens(key)
-        .ok_or_else(|| value_error(file, dict, key, if dict.get(key).is_some() { "expected a value, found a dictionary" } else { "missing entry" }))?;
+    let toks = dict.tokens(key).ok_or_else(|| {
+        if dict.get(key).is_some() {
+            value_error(file, dict, key, "expected a value, found a dictionary")
+        } else {
+            missing(file, dict, key)
+        }
+    })?;
     match toks {
         [t] => Ok(&t.token),
         [] => Err(value_error(file, dict, key, "expected a value, found nothing")),
@@ -76,7 +97,7 @@ pub fn word<'a>(file: &Path, dict: &'a Dict, key: &str) -> Result<&'a str, FoamE
 /// A scalar that may be written with a dimension set (`nu [0 2 -1 0 0 0 0] 0.01;`
 /// or `nu 0.01;`); the dimensions are not checked.
 pub fn dimensioned_scalar(file: &Path, dict: &Dict, key: &str) -> Result<f64, FoamError> {
-    let toks = dict.tokens(key).ok_or_else(|| value_error(file, dict, key, "missing entry"))?;
+    let toks = dict.tokens(key).ok_or_else(|| missing(file, dict, key))?;
     let numbers: Vec<f64> = toks
         .iter()
         .filter(|t| !matches!(t.token, Token::Bracket(_)) && t.token.as_word() != Some(key))

@@ -31,9 +31,11 @@ pub struct Cli {
 pub enum Command {
     /// Run a case directory (fluid, beams, coupling as the case defines).
     Run {
+        /// The case directory (system/, constant/, 0/ as for OpenFOAM);
+        /// output goes to CASE/fbi/native or CASE/fbi/openfoam.
         case: PathBuf,
-        /// Override controlDict's endTime.
-        #[arg(long)]
+        /// Override controlDict's endTime (a finite time).
+        #[arg(long, value_parser = finite_time)]
         end_time: Option<f64>,
         /// Fluid solver: the native FEM or OpenFOAM (pimpleFoam + beam sidecar).
         #[arg(long, value_enum, default_value_t = Fluid::Native)]
@@ -41,9 +43,11 @@ pub enum Command {
         /// OpenFOAM only: MPI ranks (decomposePar + mpirun when > 1).
         #[arg(long, default_value_t = 1)]
         np: usize,
-        /// OpenFOAM only: exchange transport between the fvOption and the sidecar.
-        #[arg(long, default_value = "pipe")]
-        exchange: crate::sidecar::Mode,
+        /// OpenFOAM only: exchange transport between the fvOption and the
+        /// sidecar: `pipe` (named pipes, the fastest) or `file` (files
+        /// renamed into place, where FIFOs are unavailable).
+        #[arg(long, default_value = "pipe", value_parser = ["pipe", "file"])]
+        exchange: String,
         /// Native only: print where the time went (assembly, linear solves,
         /// Newton, search, segmentation, integration, beams, output) and
         /// the peak memory; always written to fbi/native/profile.json.
@@ -62,10 +66,14 @@ pub enum Command {
     },
     /// Serve an OpenFOAM run started by hand as its beam sidecar (the case's
     /// fvOptions must have an fbiMomentumSource entry).
-    Sidecar { case: PathBuf },
+    Sidecar {
+        /// The OpenFOAM case directory.
+        case: PathBuf,
+    },
     /// Compare the native and the OpenFOAM path on a case (runs what has no
     /// results yet): L2 differences, line profiles, an SVG plot.
     Compare {
+        /// The case directory run on both paths.
         case: PathBuf,
         #[arg(long)]
         json: bool,
@@ -73,7 +81,7 @@ pub enum Command {
         #[arg(long)]
         rerun: bool,
         /// End time of runs started here; later outputs are not compared.
-        #[arg(long)]
+        #[arg(long, value_parser = finite_time)]
         end_time: Option<f64>,
         /// MPI ranks of an OpenFOAM run started here.
         #[arg(long, default_value_t = 1)]
@@ -81,6 +89,7 @@ pub enum Command {
     },
     /// Build the native mesh of a case from system/blockMeshDict and print its size.
     Mesh {
+        /// The case directory (its system/blockMeshDict).
         case: PathBuf,
         /// Print {"cells", "points", "patches": {name: faces}} as one JSON line.
         #[arg(long)]
@@ -121,10 +130,21 @@ pub enum Fluid {
 pub enum FoamCommand {
     /// Parse every OpenFOAM dictionary file under DIR and report parsed/failed/skipped.
     ParseCheck {
+        /// The directory searched (recursively) for OpenFOAM files.
         dir: PathBuf,
         #[arg(long)]
         json: bool,
     },
+}
+
+/// A time given on the command line: a finite number (`inf` would run
+/// forever, `nan` never end).
+fn finite_time(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(t) if t.is_finite() => Ok(t),
+        Ok(t) => Err(format!("{t} is not a finite time")),
+        Err(e) => Err(format!("{e}")),
+    }
 }
 
 /// Parses arguments, runs, and returns the process exit code.
@@ -133,10 +153,36 @@ pub fn main() -> i32 {
     match dispatch(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_message(&e));
             EXIT_ERROR
         }
     }
+}
+
+/// The error and its causes joined by ": ", each cause left out when the
+/// text so far already says it (a `path: source` message whose source is
+/// also the next cause would print twice), with control characters and
+/// undecodable bytes (a binary file's content quoted in a message)
+/// escaped so that nothing raw reaches the terminal.
+pub fn error_message(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if text.contains(&c) {
+            continue;
+        }
+        if !text.is_empty() {
+            text += ": ";
+        }
+        text += &c;
+    }
+    text.chars()
+        .map(|ch| match ch {
+            '\n' | '\t' => ch.to_string(),
+            c if c.is_control() || c == '\u{fffd}' => c.escape_unicode().to_string(),
+            c => c.to_string(),
+        })
+        .collect()
 }
 
 fn dispatch(cli: Cli) -> anyhow::Result<i32> {
@@ -146,7 +192,14 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         Command::Run { fluid: Fluid::Openfoam, restart: Some(_), .. } => {
             anyhow::bail!("--restart is for the native path; OpenFOAM restarts from its own time directories (startFrom latestTime)")
         }
-        Command::Run { case, end_time, fluid: Fluid::Openfoam, np, exchange, .. } => openfoam::run(&case, end_time, np, exchange),
+        Command::Run { case, end_time, fluid: Fluid::Openfoam, np, exchange, .. } => {
+            let exchange = exchange.parse().map_err(anyhow::Error::msg)?;
+            openfoam::run(&case, end_time, np, exchange)
+        }
+        Command::Run { np, .. } if np != 1 => anyhow::bail!(
+            "--np {np} is for --fluid openfoam (MPI ranks of pimpleFoam); the native path runs in one process on \
+             all cores (RAYON_NUM_THREADS limits them)"
+        ),
         Command::Sidecar { case } => openfoam::sidecar(&case),
         Command::Compare { case, json, rerun, end_time, np } => openfoam::compare(&case, json, rerun, end_time, np),
         Command::Run { case, end_time, profile, restart, no_memory_check, .. } => {
@@ -214,8 +267,9 @@ fn foam_parse_check(dir: &std::path::Path, json: bool) -> anyhow::Result<i32> {
         println!("FAILED {f}");
     }
     println!(
-        "parsed {}, failed {}, skipped {} (binary), expected failures {} (invalid as shipped, see EXPECTED lines)",
-        r.parsed, r.failed, r.skipped, r.expected_failures
+        "parsed {}, failed {}, skipped {} (binary), expected failures {} (invalid as shipped, see EXPECTED lines), \
+         {} files without a FoamFile header (not checked)",
+        r.parsed, r.failed, r.skipped, r.expected_failures, r.not_foam
     );
     if json {
         let line = serde_json::json!({
@@ -223,11 +277,19 @@ fn foam_parse_check(dir: &std::path::Path, json: bool) -> anyhow::Result<i32> {
             "failed": r.failed,
             "skipped": r.skipped,
             "expected_failures": r.expected_failures,
+            "not_foam": r.not_foam,
             "expected": r.expected,
             "failures": r.failures,
         });
         println!("{line}");
     }
+    let checked = r.parsed + r.failed + r.skipped + r.expected_failures;
+    anyhow::ensure!(
+        checked > 0,
+        "{}: no OpenFOAM file to check ({} files, none with a FoamFile header)",
+        dir.display(),
+        r.not_foam
+    );
     Ok(if r.failed > 0 { EXIT_CHECKS_FAILED } else { 0 })
 }
 

@@ -29,6 +29,8 @@ pub struct CheckReport {
     pub parsed: usize,
     pub failed: usize,
     pub skipped: usize,
+    /// Files without a `FoamFile` header: not OpenFOAM files, not checked.
+    pub not_foam: usize,
     /// Files that are not dictionaries as shipped and fail as OpenFOAM does.
     pub expected_failures: usize,
     /// `file: reason` for each expected failure.
@@ -131,7 +133,7 @@ pub fn parse_check(dir: &Path, opts: &ParseOptions) -> std::io::Result<CheckRepo
     let mut r = CheckReport::default();
     for o in outcomes {
         match o {
-            Outcome::NotFoam => {}
+            Outcome::NotFoam => r.not_foam += 1,
             Outcome::Parsed => r.parsed += 1,
             Outcome::Failed(m) => {
                 r.failed += 1;

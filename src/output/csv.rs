@@ -2,6 +2,11 @@
 //! that stops early keeps every completed step; and [`MonitorTable`], the
 //! one reader of such a file (the verifications, benchmarks, `fbi compare`
 //! and the tests all read monitors through it).
+//!
+//! Counts (steps, iterations, segments, ...) are written as integers,
+//! everything else as `{:e}` at full precision. Next to `monitor.csv`,
+//! `monitor.units.json` names every column with its unit and whether it
+//! is a count ([`column_meta`]: one table for both fluid paths).
 
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -9,11 +14,74 @@ use std::path::{Path, PathBuf};
 
 use super::OutputError;
 
+/// The unit of a monitor column (SI, as the case's input) and whether it
+/// counts something (written as an integer), by the column's name.
+pub fn column_meta(name: &str) -> (&'static str, bool) {
+    const COUNTS: [&str; 13] = [
+        "step",
+        "rejected_steps",
+        "newton_iterations",
+        "linear_iterations",
+        "beam_iterations",
+        "coupling_iterations",
+        "coupling_converged",
+        "pairs",
+        "segments",
+        "beams_searched",
+        "beams_reused",
+        "coupled_cells",
+        "steps",
+    ];
+    if COUNTS.contains(&name) {
+        return ("1", true);
+    }
+    let unit = match name {
+        "time" | "dt" | "wall_seconds" => "s",
+        n if n.starts_with("t_") => "s",
+        "time_error_estimate" | "max_u" | "velocity_mismatch" => "m/s",
+        "coupling_residual" => "1",
+        // ||K_FF v_f - K_FB v_b||: velocity integrated along the beam.
+        "violation" => "m^2/s",
+        "penalty_force" | "penalty_force_total" | "force_x" | "force_y" | "force_z" => "N",
+        "uncovered_length" | "coupled_length" => "m",
+        "beam_kinetic_energy" | "beam_strain_energy" => "J",
+        n if n.starts_with("flux_") => "m^3/s",
+        // `<monitor>_{x,y,z}`: the quantity of constant/beamProperties' monitor.
+        _ => "",
+    };
+    (unit, false)
+}
+
+/// The units sidecar of a monitor: `monitor.csv` -> `monitor.units.json`.
+pub fn units_path(monitor: &Path) -> PathBuf {
+    monitor.with_extension("units.json")
+}
+
+fn write_units(path: &Path, header: &[&str]) -> Result<(), OutputError> {
+    let columns: Vec<serde_json::Value> = header
+        .iter()
+        .map(|n| {
+            let (unit, integer) = column_meta(n);
+            serde_json::json!({ "name": n, "unit": unit, "integer": integer })
+        })
+        .collect();
+    let file = path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+    let doc = serde_json::json!({
+        "file": file,
+        "units": "SI, as the case's input; \"1\": a count or a ratio; \"\": see the beam monitor in constant/beamProperties",
+        "columns": columns,
+    });
+    let text = serde_json::to_string_pretty(&doc).unwrap_or_default();
+    super::write_atomic(&units_path(path), text.as_bytes())
+}
+
 /// A CSV file with a fixed header; the first column is conventionally time.
 pub struct Monitor {
     path: PathBuf,
     file: File,
     columns: usize,
+    /// Columns written as integers ([`column_meta`]).
+    integer: Vec<bool>,
     /// Rows [`Monitor::resume`] cut off (later than its time, or torn).
     dropped: usize,
 }
@@ -31,10 +99,12 @@ impl Monitor {
         }
         let mut file = File::create(&path).map_err(io_err)?;
         writeln!(file, "{}", header.join(",")).map_err(io_err)?;
+        write_units(&path, header)?;
         Ok(Monitor {
             path,
             file,
             columns: header.len(),
+            integer: header.iter().map(|n| column_meta(n).1).collect(),
             dropped: 0,
         })
     }
@@ -103,10 +173,12 @@ impl Monitor {
             .open(&path)
             .map_err(io_err(&path))?;
         file.set_len(keep as u64).map_err(io_err(&path))?;
+        write_units(&path, header)?;
         Ok(Monitor {
             path,
             file,
             columns: header.len(),
+            integer: header.iter().map(|n| column_meta(n).1).collect(),
             dropped,
         })
     }
@@ -129,7 +201,17 @@ impl Monitor {
                 expected: self.columns,
             });
         }
-        let line: Vec<String> = values.iter().map(|v| format!("{v:e}")).collect();
+        let line: Vec<String> = values
+            .iter()
+            .zip(&self.integer)
+            .map(|(v, &int)| {
+                if int && v.is_finite() && v.fract() == 0.0 && v.abs() < 9.0e15 {
+                    format!("{}", *v as i64)
+                } else {
+                    format!("{v:e}")
+                }
+            })
+            .collect();
         writeln!(self.file, "{}", line.join(","))
             .and_then(|_| self.file.flush())
             .map_err(|source| OutputError::Io {
@@ -246,6 +328,12 @@ mod tests {
         m.row(&[0.1, 1.0, f64::NAN]).unwrap();
         m.row(&[0.2, 2.0, f64::INFINITY]).unwrap();
         drop(m);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, "time,step,max_u\n0e0,0,1.5e0\n1e-1,1,NaN\n2e-1,2,inf\n");
+        let units: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(units_path(&path)).unwrap()).unwrap();
+        assert_eq!(units["columns"][1], serde_json::json!({"name": "step", "unit": "1", "integer": true}));
+        assert_eq!(units["columns"][2]["unit"], "m/s");
         let t = MonitorTable::read(&path).unwrap();
         assert_eq!(t.names, ["time", "step", "max_u"]);
         assert_eq!(t.column("step").unwrap(), [0.0, 1.0, 2.0]);

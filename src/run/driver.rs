@@ -231,7 +231,7 @@ impl Run {
             steps: first_step,
             restarted_from,
             replayed_steps: replayed,
-            end_time: current_time(scene),
+            end_time: stepping.time_of(first_step, current_time(scene)),
             cells: scene.fluid_mesh().map_or(0, |m| m.n_cells()),
             points: scene.fluid_mesh().map_or(0, |m| m.n_points()),
             beam_elements: scene
@@ -351,7 +351,7 @@ impl Run {
         }
         let mut rec = taken.rec;
         rec.step = step;
-        rec.time = current_time(scene);
+        rec.time = self.stepping.time_of(step, current_time(scene));
         Ok(rec)
     }
 

@@ -126,6 +126,9 @@ pub fn build_fluid(
             control.start_time
         );
         control.end_time = t;
+        if let Some(msg) = control.too_short() {
+            anyhow::bail!("--end-time {t}: {msg} ({})", case.join("system/controlDict").display());
+        }
     }
     // steadyState: each step is a steady solve at its end time.
     let theta = read_theta(case)?;
@@ -208,7 +211,22 @@ pub fn build_scene(case: &Path, end_time: Option<f64>) -> anyhow::Result<Scene> 
             "{}: nothing to run (no system/blockMeshDict, no constant/polyMesh, no constant/beamProperties)",
             case.display()
         ),
-        (Some(mesh), None) => (SceneKind::Fluid, Some(build_fluid(case, mesh, end_time)?), None, None),
+        (Some(mesh), None) => {
+            anyhow::ensure!(
+                case.join("constant/transportProperties").exists() || case.join("0/U").exists(),
+                "{}: a mesh-only case (a mesh, but no constant/transportProperties and no 0/U): `fbi mesh {}` builds \
+                 its mesh; a run also needs the fluid's files (foam-cases/channel has them all)",
+                case.display(),
+                case.display()
+            );
+            if let Some(h) = beam_hints(case) {
+                eprintln!(
+                    "fbi: note: {}: no constant/beamProperties, so this runs the fluid alone, though {h}",
+                    case.display()
+                );
+            }
+            (SceneKind::Fluid, Some(build_fluid(case, mesh, end_time)?), None, None)
+        }
         (None, Some(bc)) => (SceneKind::Beams, None, Some(build_beams(&bc)?), None),
         (Some(mesh), Some(bc)) => {
             let Some(config) = bc.coupling.clone() else {
@@ -220,6 +238,15 @@ pub fn build_scene(case: &Path, end_time: Option<f64>) -> anyhow::Result<Scene> 
             };
             let beams = build_beams(&bc)?;
             let fluid = build_fluid(case, mesh, end_time)?;
+            if let (Analysis::Dynamic { end_time: t, .. }, None) = (beams.model.analysis, end_time) {
+                let e = fluid.control.end_time;
+                if (t - e).abs() > 1e-9 * e.abs().max(t.abs()) {
+                    eprintln!(
+                        "fbi: note: {}: analysis endTime {t} is not used: in a coupled run controlDict's endTime {e} ends the beams too",
+                        bc.file.display()
+                    );
+                }
+            }
             if let Analysis::Dynamic { dt, .. } = beams.model.analysis {
                 let d = fluid.control.delta_t;
                 anyhow::ensure!(
@@ -241,6 +268,48 @@ pub fn build_scene(case: &Path, end_time: Option<f64>) -> anyhow::Result<Scene> 
         coupling,
         flow: None,
     })
+}
+
+/// What, in a case without `constant/beamProperties`, suggests that beams
+/// were meant: a misnamed beamProperties, the OpenFOAM path's
+/// `fbiMomentumSource` in fvOptions, `beamElements` set in `system/`.
+fn beam_hints(case: &Path) -> Option<String> {
+    let mut hints = Vec::new();
+    let files = |dir: &str| -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(case.join(dir))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.is_file())
+            .collect();
+        v.sort();
+        v
+    };
+    let name = |p: &Path| p.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+    for p in files("constant") {
+        if name(&p).to_lowercase().starts_with("beamprop") {
+            hints.push(format!("constant/{} looks like a misnamed constant/beamProperties", name(&p)));
+        }
+    }
+    for dir in ["system", "constant"] {
+        for p in files(dir) {
+            // Small dictionaries only: a mesh or a field is no hint.
+            if p.metadata().map_or(true, |m| m.len() > 1 << 20) {
+                continue;
+            }
+            let text = std::fs::read(&p).map(|b| String::from_utf8_lossy(&b).into_owned()).unwrap_or_default();
+            for (word, what) in [
+                ("fbiMomentumSource", "has the OpenFOAM path's coupling (fbiMomentumSource)"),
+                ("beamElements", "sets beamElements"),
+            ] {
+                if text.contains(word) {
+                    hints.push(format!("{dir}/{} {what}", name(&p)));
+                }
+            }
+        }
+    }
+    (!hints.is_empty()).then(|| hints.join("; "))
 }
 
 /// Beams in a prescribed flow: controlDict for the time, the mesh for the
@@ -265,6 +334,9 @@ fn build_prescribed(
     let mut control = Control::read(case)?;
     if let Some(t) = end_time {
         control.end_time = t;
+        if let Some(msg) = control.too_short() {
+            anyhow::bail!("--end-time {t}: {msg} ({})", case.join("system/controlDict").display());
+        }
     }
     let velocity = &bc.fluid.as_ref().context("fluid")?.velocity;
     let flow = super::prescribed::PrescribedFlow::new(mesh, velocity, control.start_time)

@@ -31,8 +31,8 @@ use crate::fluid::{FluidState, PastStates};
 
 /// The step sizing of a run.
 pub(super) enum Stepping {
-    /// `deltaT` every step, `n_steps` steps from the start time.
-    Fixed { dt: f64, n_steps: u64 },
+    /// `deltaT` every step, `n_steps` steps from the start time `start`.
+    Fixed { dt: f64, n_steps: u64, start: f64 },
     /// Error-controlled steps to `end_time`, starting with `first_dt`
     /// (controlDict's deltaT).
     Adaptive {
@@ -40,6 +40,28 @@ pub(super) enum Stepping {
         first_dt: f64,
         end_time: f64,
     },
+}
+
+/// `n * dt` rounded once from the decimal `dt` is written as (its
+/// shortest representation, `2.5e-3` = 25 / 10^4): `n * 25 / 10^4` is
+/// exact in the integer part and correctly rounded by the division while
+/// `n * 25 < 2^53` and `10^4` is exact (exponents up to 22); else the
+/// binary product `n * dt`.
+pub(super) fn decimal_multiple(n: u64, dt: f64) -> f64 {
+    let binary = n as f64 * dt;
+    let text = format!("{dt:e}");
+    let Some((mantissa, exp)) = text.split_once('e') else {
+        return binary;
+    };
+    let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+    let (Ok(digits), Ok(exp)) = (format!("{int}{frac}").parse::<u64>(), exp.parse::<i32>()) else {
+        return binary;
+    };
+    let scale = frac.len() as i32 - exp;
+    match digits.checked_mul(n) {
+        Some(p) if p < 1 << 53 && (0..=22).contains(&scale) => p as f64 / 10f64.powi(scale),
+        _ => binary,
+    }
 }
 
 /// A step that was taken: its record (with dt and the rejections before
@@ -65,6 +87,7 @@ impl Stepping {
                 None => Stepping::Fixed {
                     dt: c.delta_t,
                     n_steps: c.n_steps(),
+                    start: c.start_time,
                 },
                 Some(settings) => Stepping::Adaptive {
                     control: StepControl::new(
@@ -87,6 +110,7 @@ impl Stepping {
             return Ok(Stepping::Fixed {
                 dt: f.control.delta_t,
                 n_steps: f.control.n_steps(),
+                start: f.control.start_time,
             });
         }
         let b = scene
@@ -102,6 +126,7 @@ impl Stepping {
         Ok(Stepping::Fixed {
             dt: h,
             n_steps: ((end - t0) / h).round().max(0.0) as u64,
+            start: t0,
         })
     }
 
@@ -132,6 +157,25 @@ impl Stepping {
 
     pub(super) fn is_adaptive(&self) -> bool {
         matches!(self, Stepping::Adaptive { .. })
+    }
+
+    /// The time reported for step `step` whose solvers are at `t`: with
+    /// fixed steps `start + step * dt` with dt as written (the f64 nearest
+    /// to 3 x 0.1 is 0.3, where the solvers' sum of steps prints as
+    /// 0.30000000000000004 and ten of them as 0.9999999999999999), else `t`.
+    pub(super) fn time_of(&self, step: u64, t: f64) -> f64 {
+        match self {
+            Stepping::Fixed { dt, start, .. } => {
+                let exact = start + decimal_multiple(step, *dt);
+                // The sum drifts by round-off only; anything else is not this schedule.
+                if (exact - t).abs() <= 1e-6 * dt {
+                    exact
+                } else {
+                    t
+                }
+            }
+            Stepping::Adaptive { .. } => t,
+        }
     }
 
     /// Whether the run is complete after step `step` at time `t`.
@@ -403,5 +447,19 @@ mod tests {
                 &dts[..dts.len().min(12)]
             );
         }
+    }
+
+    #[test]
+    fn multiples_of_decimal_steps_are_the_decimal_times() {
+        assert_eq!(decimal_multiple(3, 0.1), 0.3);
+        assert_eq!(decimal_multiple(10, 0.1), 1.0);
+        assert_eq!(decimal_multiple(20, 0.001), 0.02);
+        assert_eq!(decimal_multiple(7, 2.5e-3), 0.0175);
+        assert_eq!(decimal_multiple(500, 1e-3), 0.5);
+        assert_eq!(decimal_multiple(0, 0.1), 0.0);
+        // No short decimal: the binary product.
+        let third = 1.0 / 3.0;
+        assert_eq!(decimal_multiple(3, third), 3.0 * third);
+        assert_eq!(decimal_multiple(4, 2.0), 8.0);
     }
 }
