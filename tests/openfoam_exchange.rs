@@ -520,3 +520,56 @@ fn killed_solver_fails_the_sidecar_file() {
         killed_solver_fails_the_sidecar(Mode::File);
     }
 }
+
+fn mode_of(p: &Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::symlink_metadata(p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .permissions()
+        .mode()
+        & 0o7777
+}
+
+/// Regression (issue 17), the adapter's side of the exchange: its FIFOs
+/// were created 0666 in a directory anyone could enter, and a FIFO planted
+/// by another user was used. Now: directories 0700, FIFOs 0600, another
+/// user's FIFO refused with a message that says so.
+#[test]
+fn adapter_exchange_is_private_and_refuses_foreign_fifos() {
+    if !have_adapter("adapter_exchange_is_private_and_refuses_foreign_fifos") {
+        return;
+    }
+    // No sidecar: the adapter creates the exchange and then times out.
+    let c = case("channel", Mode::Pipe, 2, None);
+    let mut solver = start_solver(&c.dir, 1);
+    let status = wait_bounded(&mut solver, Duration::from_secs(60), "pimpleFoam without a sidecar", || {
+        solver_log(&c.dir)
+    });
+    assert!(!status.success(), "{}", solver_log(&c.dir));
+    let rank = c.params.dir.join("rank0");
+    assert_eq!(mode_of(&c.params.dir), 0o700);
+    assert_eq!(mode_of(&rank), 0o700);
+    for f in ["a2s.fifo", "s2a.fifo"] {
+        assert_eq!(mode_of(&rank.join(f)), 0o600, "{f}");
+    }
+    // Another user's FIFO in its place (planting one needs root, as
+    // tests/run and CI run).
+    let fifo = rank.join("a2s.fifo");
+    let cpath = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    if unsafe { libc::lchown(cpath.as_ptr(), 65534, 65534) } != 0 {
+        assert_ne!(unsafe { libc::geteuid() }, 0, "root could not chown");
+        eprintln!("adapter_exchange_is_private_and_refuses_foreign_fifos: not root, no foreign FIFO");
+        return;
+    }
+    let mut solver = start_solver(&c.dir, 1);
+    let status = wait_bounded(&mut solver, Duration::from_secs(60), "pimpleFoam with a foreign FIFO", || {
+        solver_log(&c.dir)
+    });
+    let log = solver_log(&c.dir);
+    assert!(!status.success(), "{log}");
+    assert!(
+        log.contains("a2s.fifo: owned by user 65534, not by this user"),
+        "no clear message in:\n{log}"
+    );
+}

@@ -315,7 +315,8 @@ fn a_run_shorter_than_one_step_or_endless_is_refused() {
     assert!(!out_dir(&case).exists(), "a refused run wrote output");
 }
 
-/// Regression (issue 17): `--np 4` was ignored on the native path.
+/// Regression (issue 17): `--np 4` (and `--exchange file`) were ignored
+/// on the native path.
 #[test]
 fn np_on_the_native_path_is_refused() {
     let (_t, case) = channel("0.001");
@@ -323,6 +324,10 @@ fn np_on_the_native_path_is_refused() {
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("--np 4 is for --fluid openfoam"), "{e}");
+    let o = run(&case, &["--exchange", "file"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("--exchange file is for --fluid openfoam"), "{e}");
     ok(&run(&case, &["--np", "1"]), "--np 1");
 }
 

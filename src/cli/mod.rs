@@ -196,6 +196,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             let exchange = exchange.parse().map_err(anyhow::Error::msg)?;
             openfoam::run(&case, end_time, np, exchange)
         }
+        Command::Run { exchange, .. } if exchange != "pipe" => anyhow::bail!(
+            "--exchange {exchange} is for --fluid openfoam (the fvOption's transport to the sidecar); the native path has no exchange"
+        ),
         Command::Run { np, .. } if np != 1 => anyhow::bail!(
             "--np {np} is for --fluid openfoam (MPI ranks of pimpleFoam); the native path runs in one process on \
              all cores (RAYON_NUM_THREADS limits them)"

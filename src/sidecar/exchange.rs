@@ -161,7 +161,7 @@ impl Exchange {
             path: dir.clone(),
             source,
         };
-        std::fs::create_dir_all(dir).map_err(io)?;
+        super::link::private_dir(dir, false).map_err(io)?;
         for e in std::fs::read_dir(dir).map_err(io)? {
             let Ok(e) = e else { continue };
             let name = e.file_name();

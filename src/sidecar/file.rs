@@ -75,7 +75,15 @@ impl FileLink {
         let name = format!("{}.{:08}", self.out, self.seq_out);
         let tmp = self.dir.join(format!(".{name}.tmp"));
         let path = self.dir.join(name);
-        std::fs::write(&tmp, frame).map_err(io_err(&tmp))?;
+        // 0600: frames are for the peer only.
+        let write = || -> std::io::Result<()> {
+            use std::io::Write;
+            use std::os::unix::fs::OpenOptionsExt;
+            let _ = std::fs::remove_file(&tmp);
+            let mut f = std::fs::OpenOptions::new().write(true).create_new(true).mode(0o600).open(&tmp)?;
+            f.write_all(frame)
+        };
+        write().map_err(io_err(&tmp))?;
         std::fs::rename(&tmp, &path).map_err(io_err(&path))?;
         self.seq_out += 1;
         Ok(())
@@ -103,6 +111,8 @@ impl FileLink {
                 Err(e) => return Err(LinkError::Io { path, source: e }),
             }
         }
+        let meta = std::fs::symlink_metadata(&taken).map_err(io_err(&taken))?;
+        super::link::check_owner(&meta).map_err(io_err(&taken))?;
         let frame = std::fs::read(&taken).map_err(io_err(&taken))?;
         std::fs::remove_file(&taken).map_err(io_err(&taken))?;
         self.seq_in += 1;

@@ -838,7 +838,7 @@ pub fn run_sidecar(case: &Path) -> Result<ServeSummary, LaunchError> {
     let mut sidecar = Sidecar::new(case, &control, &case.join("fbi/openfoam"))?;
     // No Exchange::prepare: the solver may be connecting already; stale
     // frames of dead runs are skipped by connect.
-    std::fs::create_dir_all(&params.dir).map_err(io_err(&params.dir))?;
+    super::link::private_dir(&params.dir, false).map_err(io_err(&params.dir))?;
     eprintln!(
         "fbi sidecar: waiting for the solver ({} exchange in {}, timeout {} s)",
         params.mode,

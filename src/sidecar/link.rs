@@ -115,6 +115,57 @@ pub enum LinkError {
     Broken { path: PathBuf },
 }
 
+/// Refuses what another user owns in the exchange: a FIFO, frame file or
+/// directory planted by someone else could read or forge the frames.
+pub(crate) fn check_owner(meta: &std::fs::Metadata) -> std::io::Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
+    if meta.uid() != me {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::PermissionDenied,
+            format!(
+                "owned by user {}, not by this user ({me}): another user could read or forge the exchange's frames; \
+                 remove it or choose another exchange directory",
+                meta.uid()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Creates `dir` (its parents as usual) as a directory only its owner can
+/// enter (0700). An existing one must be this user's and not writable by
+/// others; with `narrow` (the rank directories, fbi's own) it is made 0700,
+/// else (a directory the case names, which may be shared) it is left as it is.
+pub(crate) fn private_dir(dir: &Path, narrow: bool) -> std::io::Result<()> {
+    use std::io::ErrorKind;
+    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)?;
+    }
+    match std::fs::DirBuilder::new().mode(0o700).create(dir) {
+        Ok(()) => return Ok(()),
+        Err(e) if e.kind() == ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(e),
+    }
+    let meta = std::fs::symlink_metadata(dir)?;
+    if !meta.is_dir() {
+        return Err(std::io::Error::new(ErrorKind::AlreadyExists, "exists and is not a directory"));
+    }
+    check_owner(&meta)?;
+    let mode = meta.permissions().mode() & 0o7777;
+    if narrow && mode & 0o077 != 0 {
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))?;
+    } else if mode & 0o022 != 0 {
+        return Err(std::io::Error::new(
+            ErrorKind::PermissionDenied,
+            format!("writable by other users (mode {mode:o}): choose an exchange directory of your own"),
+        ));
+    }
+    Ok(())
+}
+
 pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> LinkError + '_ {
     move |source| LinkError::Io {
         path: path.to_path_buf(),
@@ -229,7 +280,8 @@ impl Link {
         timeout: Duration,
     ) -> Result<Link, LinkError> {
         let rank_dir = rank_dir(dir, rank);
-        std::fs::create_dir_all(&rank_dir).map_err(io_err(&rank_dir))?;
+        private_dir(dir, false).map_err(io_err(dir))?;
+        private_dir(&rank_dir, true).map_err(io_err(&rank_dir))?;
         let wait = Wait {
             deadline: Instant::now() + timeout,
             timeout,
@@ -305,5 +357,103 @@ impl Link {
         };
         self.broken = r.is_err();
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::os::unix::fs::PermissionsExt;
+
+    use super::*;
+
+    fn mode(p: &Path) -> u32 {
+        std::fs::symlink_metadata(p).unwrap().permissions().mode() & 0o7777
+    }
+
+    /// Hands `p` to user `nobody`; false where this process may not (not root).
+    fn give_away(p: &Path) -> bool {
+        let c = std::ffi::CString::new(p.as_os_str().as_encoded_bytes()).unwrap();
+        // SAFETY: a valid NUL-terminated path.
+        unsafe { libc::lchown(c.as_ptr(), 65534, 65534) == 0 }
+    }
+
+    fn hello() -> Message {
+        Message::Hello(super::super::protocol::Hello {
+            role: super::super::protocol::Role::Adapter,
+            rank: 0,
+            n_ranks: 1,
+            pid: std::process::id(),
+            n_cells: 0,
+            time: 0.0,
+            host: String::new(),
+            cell_map: None,
+        })
+    }
+
+    /// Regression (issue 17): the FIFOs were created 0666 (0644 after the
+    /// umask) in a directory anyone could enter.
+    #[test]
+    fn the_exchange_is_private_to_its_user() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = d.path().join("fbi-exchange");
+        let _l = Link::open(Mode::Pipe, &dir, 0, Side::Sidecar, Duration::from_secs(5)).unwrap();
+        assert_eq!(mode(&dir), 0o700);
+        assert_eq!(mode(&dir.join("rank0")), 0o700);
+        for f in ["a2s.fifo", "s2a.fifo"] {
+            assert_eq!(mode(&dir.join("rank0").join(f)), 0o600, "{f}");
+        }
+        let fd = d.path().join("files");
+        let mut a = Link::open(Mode::File, &fd, 0, Side::Adapter, Duration::from_secs(5)).unwrap();
+        a.send(&hello()).unwrap();
+        assert_eq!(mode(&fd.join("rank0/a2s.00000000")), 0o600);
+        // An older exchange of this user (0755 / 0644) is narrowed.
+        let old = d.path().join("old");
+        std::fs::create_dir_all(old.join("rank0")).unwrap();
+        std::fs::set_permissions(old.join("rank0"), std::fs::Permissions::from_mode(0o755)).unwrap();
+        let _l = Link::open(Mode::Pipe, &old, 0, Side::Sidecar, Duration::from_secs(5)).unwrap();
+        assert_eq!(mode(&old.join("rank0")), 0o700);
+        // A directory others may write to is refused, not changed.
+        let shared = d.path().join("shared");
+        std::fs::create_dir(&shared).unwrap();
+        std::fs::set_permissions(&shared, std::fs::Permissions::from_mode(0o777)).unwrap();
+        let e = Link::open(Mode::Pipe, &shared, 0, Side::Sidecar, Duration::from_secs(5))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("writable by other users (mode 777)"), "{e}");
+        assert_eq!(mode(&shared), 0o777);
+    }
+
+    /// Regression (issue 17): an existing FIFO was accepted whoever owned
+    /// it, so another user could plant it and read the frames.
+    #[test]
+    fn another_users_fifo_or_frame_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = d.path().join("x");
+        let rank = dir.join("rank0");
+        std::fs::create_dir_all(&rank).unwrap();
+        let fifo = rank.join("a2s.fifo");
+        let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+        // SAFETY: a valid NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        if !give_away(&fifo) {
+            // Planting a foreign file needs root (tests/run and CI run as root).
+            assert_ne!(unsafe { libc::geteuid() }, 0, "root could not chown");
+            eprintln!("another_users_fifo_or_frame_is_refused: not root, cannot plant a foreign FIFO");
+            return;
+        }
+        let e = Link::open(Mode::Pipe, &dir, 0, Side::Sidecar, Duration::from_secs(5))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("a2s.fifo: owned by user 65534, not by this user"), "{e}");
+        // A frame file planted by another user is not read.
+        let fd = d.path().join("files");
+        let mut a = Link::open(Mode::File, &fd, 0, Side::Adapter, Duration::from_secs(5)).unwrap();
+        a.send(&hello()).unwrap();
+        assert!(give_away(&fd.join("rank0/a2s.00000000")));
+        let mut s = Link::open(Mode::File, &fd, 0, Side::Sidecar, Duration::from_secs(5)).unwrap();
+        let e = s.recv("hello").err().unwrap().to_string();
+        assert!(e.contains("owned by user 65534, not by this user"), "{e}");
     }
 }

@@ -30,13 +30,15 @@ pub(crate) struct PipeLink {
     tx_path: PathBuf,
 }
 
-/// `mkfifo`, accepting an existing FIFO and refusing anything else.
+/// `mkfifo` with mode 0600, accepting an existing FIFO of this user (made
+/// 0600) and refusing anything else: another user's FIFO (planted to read
+/// or forge frames) or a file that is no FIFO.
 fn make_fifo(path: &Path) -> Result<(), LinkError> {
     let c = CString::new(path.as_os_str().as_bytes()).map_err(|_| LinkError::NotFifo {
         path: path.to_path_buf(),
     })?;
     // SAFETY: `c` is a valid NUL-terminated path.
-    if unsafe { libc::mkfifo(c.as_ptr(), 0o666) } != 0 {
+    if unsafe { libc::mkfifo(c.as_ptr(), 0o600) } != 0 {
         let e = std::io::Error::last_os_error();
         if e.kind() != ErrorKind::AlreadyExists {
             return Err(LinkError::Io {
@@ -45,11 +47,18 @@ fn make_fifo(path: &Path) -> Result<(), LinkError> {
             });
         }
     }
-    let meta = std::fs::metadata(path).map_err(io_err(path))?;
+    let meta = std::fs::symlink_metadata(path).map_err(io_err(path))?;
     if !meta.file_type().is_fifo() {
         return Err(LinkError::NotFifo {
             path: path.to_path_buf(),
         });
+    }
+    super::link::check_owner(&meta).map_err(io_err(path))?;
+    // The umask may have narrowed the mode, never widened it; an older
+    // FIFO of this user (0666 before) is narrowed here.
+    if std::os::unix::fs::PermissionsExt::mode(&meta.permissions()) & 0o077 != 0 {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).map_err(io_err(path))?;
     }
     Ok(())
 }

@@ -52,7 +52,23 @@ std::string errnoText(int e)
     return std::string(std::strerror(e));
 }
 
-// mkdir -p
+// Refuses what another user owns in the exchange (a FIFO, frame file or
+// directory planted to read or forge frames); as src/sidecar/link.rs.
+void checkOwner(const std::string& path, const struct stat& st)
+{
+    if (st.st_uid != geteuid())
+    {
+        throw ExchangeError
+        (
+            path + ": owned by user " + std::to_string(st.st_uid)
+          + ", not by this user (" + std::to_string(geteuid())
+          + "): another user could read or forge the exchange's frames; "
+            "remove it or choose another exchange directory"
+        );
+    }
+}
+
+// mkdir -p (the parents of the exchange directory, as usual)
 void makeDirs(const std::string& path)
 {
     std::string part;
@@ -73,9 +89,56 @@ void makeDirs(const std::string& path)
     }
 }
 
+// `path` as a directory only its owner can enter (0700). An existing one
+// must be this user's and not writable by others; with `narrow` (a rank
+// directory, fbi's own) it is made 0700, else left as it is.
+void privateDir(const std::string& path, bool narrow)
+{
+    const std::size_t slash = path.find_last_of('/');
+    if (slash != std::string::npos && slash > 0)
+    {
+        makeDirs(path.substr(0, slash));
+    }
+    if (mkdir(path.c_str(), 0700) == 0)
+    {
+        return;
+    }
+    if (errno != EEXIST)
+    {
+        throw ExchangeError
+        (
+            "cannot create exchange directory " + path + ": " + errnoText(errno)
+        );
+    }
+    struct stat st;
+    if (lstat(path.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
+    {
+        throw ExchangeError(path + " exists and is not a directory");
+    }
+    checkOwner(path, st);
+    const unsigned mode = st.st_mode & 07777;
+    if (narrow && (mode & 077))
+    {
+        if (chmod(path.c_str(), 0700) != 0)
+        {
+            throw ExchangeError("cannot chmod 0700 " + path + ": " + errnoText(errno));
+        }
+    }
+    else if (mode & 022)
+    {
+        char m[16];
+        std::snprintf(m, sizeof m, "%o", mode);
+        throw ExchangeError
+        (
+            path + ": writable by other users (mode " + m
+          + "): choose an exchange directory of your own"
+        );
+    }
+}
+
 void makeFifo(const std::string& path)
 {
-    if (mkfifo(path.c_str(), 0666) != 0 && errno != EEXIST)
+    if (mkfifo(path.c_str(), 0600) != 0 && errno != EEXIST)
     {
         throw ExchangeError
         (
@@ -83,13 +146,18 @@ void makeFifo(const std::string& path)
         );
     }
     struct stat st;
-    if (stat(path.c_str(), &st) != 0 || !S_ISFIFO(st.st_mode))
+    if (lstat(path.c_str(), &st) != 0 || !S_ISFIFO(st.st_mode))
     {
         throw ExchangeError
         (
             path + " exists but is not a named pipe; remove it or choose "
             "another exchange dir"
         );
+    }
+    checkOwner(path, st);
+    if ((st.st_mode & 077) && chmod(path.c_str(), 0600) != 0)
+    {
+        throw ExchangeError("cannot chmod 0600 " + path + ": " + errnoText(errno));
     }
 }
 
@@ -317,6 +385,7 @@ void Reader::expectEnd() const
 Link::Link(Mode mode, const std::string& dir, int rank, double timeout)
 :
     mode_(mode),
+    dir_(dir),
     rankDir_(dir + "/rank" + std::to_string(rank)),
     timeout_(timeout),
     rfd_(-1),
@@ -329,7 +398,8 @@ Link::Link(Mode mode, const std::string& dir, int rank, double timeout)
 {
     // A vanished reader must surface as EPIPE, not kill the solver.
     signal(SIGPIPE, SIG_IGN);
-    makeDirs(rankDir_);
+    privateDir(dir_, false);
+    privateDir(rankDir_, true);
 
     if (mode_ == Mode::file)
     {
@@ -551,9 +621,16 @@ void Link::writeFile(const std::vector<char>& frame)
     std::snprintf(name, sizeof name, "a2s.%08" PRIu64, seqOut_);
     const std::string path = rankDir_ + "/" + name;
     const std::string tmp = rankDir_ + "/." + name + ".tmp";
-    FILE* f = std::fopen(tmp.c_str(), "wb");
+    // 0600: frames are for the peer only.
+    unlink(tmp.c_str());
+    const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+    FILE* f = fd < 0 ? nullptr : fdopen(fd, "wb");
     if (!f)
     {
+        if (fd >= 0)
+        {
+            close(fd);
+        }
         throw ExchangeError("cannot write " + tmp + ": " + errnoText(errno));
     }
     const std::size_t k = std::fwrite(frame.data(), 1, frame.size(), f);
@@ -606,6 +683,12 @@ std::vector<char> Link::readFile(double deadline, const char* what)
         sleepSeconds(pause);
         pause = std::min(2*pause, 1e-3);
     }
+    struct stat st;
+    if (lstat(taken.c_str(), &st) != 0)
+    {
+        throw ExchangeError("cannot read " + taken + ": " + errnoText(errno));
+    }
+    checkOwner(taken, st);
     FILE* f = std::fopen(taken.c_str(), "rb");
     if (!f)
     {

@@ -100,6 +100,9 @@ enum class Mode
 class Link
 {
     Mode mode_;
+    // The exchange directory (0700 when fbi creates it) and this rank's
+    // directory in it (always 0700; FIFOs and frame files 0600).
+    std::string dir_;
     std::string rankDir_;
     double timeout_;
     int rfd_;
