@@ -1,5 +1,6 @@
 //! The VTU files fbi writes open in VTK 9's own XML reader (what ParaView
-//! uses). Runs when Debian's python3-vtk9 is installed; otherwise says so.
+//! uses). Runs when Debian's python3-vtk9 is installed; otherwise says so,
+//! or fails under FBI_REQUIRE_VTK=1 (tests/run installs it and sets that).
 
 use std::process::Command;
 
@@ -15,6 +16,13 @@ fn vtk_available() -> bool {
 #[test]
 fn vtu_files_open_in_vtk_xml_reader() {
     if !vtk_available() {
+        // tests/run installs python3-vtk9 and sets FBI_REQUIRE_VTK=1: on CI
+        // the README's "opens in VTK 9's XML reader" is always checked.
+        assert!(
+            std::env::var("FBI_REQUIRE_VTK").as_deref() != Ok("1"),
+            "vtu_files_open_in_vtk_xml_reader: VTK is required (FBI_REQUIRE_VTK=1) but `{VTK_PY} -c \"import vtk\"` fails; \
+             apt-get install python3-vtk9 (tests/run does)"
+        );
         eprintln!("SKIPPED vtu_files_open_in_vtk_xml_reader: no python3-vtk9 (apt-get install python3-vtk9)");
         return;
     }
