@@ -459,6 +459,17 @@ fn default_lines(case: &Path, mesh: &HexMesh) -> anyhow::Result<Vec<SampleLine>>
 pub fn compare(case: &Path, opts: &CompareOptions) -> anyhow::Result<Report> {
     let control = Control::read(case)?;
     let t_end = opts.end_time.unwrap_or(control.end_time);
+    // Before running anything: both paths write on controlDict's schedule.
+    let first_write = match control.write {
+        crate::case::WriteControl::TimeStep(n) => control.start_time + n as f64 * control.delta_t,
+        crate::case::WriteControl::RunTime(_) => control.next_write_time(control.start_time).unwrap_or(control.end_time),
+    };
+    anyhow::ensure!(
+        t_end >= first_write - 1e-6 * control.delta_t,
+        "{}: --end-time {t_end} is before the first write time t = {first_write} of system/controlDict \
+         (writeControl/writeInterval): the paths would have no output time in common; use --end-time {first_write} or later",
+        case.display()
+    );
     let ran = ensure_runs(case, opts, &control)?;
     let native = NativeSeries::read(case)?;
     let foam_mesh = load_hex(&case.join("constant/polyMesh"))?;
@@ -471,7 +482,7 @@ pub fn compare(case: &Path, opts: &CompareOptions) -> anyhow::Result<Report> {
     let last = c.times.last().context("no comparison")?;
     plot(&svg, &samplers.lines, &c.last_profiles, last.time)
         .with_context(|| format!("cannot write {}", svg.display()))?;
-    report(case, opts, &foam_mesh, &samplers.lines, &c, ran, &svg)
+    report(case, opts, &foam_mesh, &samplers.lines, &c, ran, &svg, control.end_time)
 }
 
 /// Runs the paths whose results are missing (both with `--rerun`); returns
@@ -786,18 +797,24 @@ fn report(
     c: &Comparison,
     ran: serde_json::Map<String, serde_json::Value>,
     svg: &Path,
+    case_end: f64,
 ) -> anyhow::Result<Report> {
     let last = c.times.last().context("no comparison")?;
     let mut report = Report::new("compare");
     let first = &last.lines[0];
-    report.check(Check::at_most(
-        format!(
-            "{} u_x RMS difference / obstacle effect at t = {}",
-            first.name, last.time
-        ),
-        first.rms_ux_difference / first.rms_ux_effect,
-        opts.max_relative_difference,
-    ));
+    let ratio = first.rms_ux_difference / first.rms_ux_effect;
+    let what = format!("{} u_x RMS difference / obstacle effect at t = {}", first.name, last.time);
+    // The limit is set for the developed flow at the case's endTime; an
+    // earlier time (a shorter --end-time) is reported, not judged by it.
+    if last.time >= case_end * (1.0 - 1e-9) {
+        report.check(Check::at_most(what, ratio, opts.max_relative_difference));
+    } else {
+        report.detail("not_checked", format!(
+            "{what}: {ratio:.4}, not checked: the limit {} is set for the flow at controlDict's endTime {case_end}, \
+             the comparison ends at t = {}",
+            opts.max_relative_difference, last.time
+        ));
+    }
     report
         .detail("case", case.display().to_string())
         .detail("cells", foam_mesh.n_cells())

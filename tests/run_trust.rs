@@ -532,3 +532,19 @@ fn run_help_names_the_case_and_the_exchange_values() {
         stderr(&o)
     );
 }
+
+/// Regression (issue 17): `fbi compare --end-time 0.02` ran both paths and
+/// then failed with "no output time in common"; now it refuses before
+/// running anything.
+#[test]
+fn compare_before_the_first_write_time_is_refused_before_running() {
+    let (_t, case) = obstacle();
+    let o = fbi(&["compare", case.to_str().unwrap(), "--end-time", "0.02"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("--end-time 0.02 is before the first write time t = 0.05 of system/controlDict"),
+        "{e}"
+    );
+    assert!(!out_dir(&case).exists() && !case.join("fbi/openfoam").exists(), "something ran");
+}

@@ -97,6 +97,9 @@ pub fn compare(
             }
         }
         println!("  plot: {}", report.detail["plot"].as_str().unwrap_or(""));
+        if let Some(n) = report.detail["not_checked"].as_str() {
+            println!("  {n}");
+        }
     }
     Ok(if report.passed {
         0
