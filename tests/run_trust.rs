@@ -546,5 +546,49 @@ fn compare_before_the_first_write_time_is_refused_before_running() {
         e.contains("--end-time 0.02 is before the first write time t = 0.05 of system/controlDict"),
         "{e}"
     );
-    assert!(!out_dir(&case).exists() && !case.join("fbi/openfoam").exists(), "something ran");
+    assert!(
+        !out_dir(&case).exists() && !case.join("fbi/openfoam").exists(),
+        "something ran"
+    );
+}
+
+/// Issue 17 ("no pictures"): `fbi plot CASE` draws monitor columns over
+/// time as SVG next to monitor.csv; the file parses as XML (Python's
+/// ElementTree) with one line per panel.
+#[test]
+fn plot_draws_monitor_columns_over_time_as_svg() {
+    let (_t, case) = channel("0.005");
+    ok(&run(&case, &[]), "run");
+    let c = case.to_str().unwrap();
+    let o = fbi(&["plot", c, "--columns", "max_u,newton_iterations"]);
+    ok(&o, "plot");
+    let svg = out_dir(&case).join("monitor.svg");
+    assert!(
+        stdout(&o).contains("max_u, newton_iterations over time (5 rows)"),
+        "{}",
+        stdout(&o)
+    );
+    let parsed = Command::new("/usr/bin/python3")
+        .args(["-c", "import sys, xml.etree.ElementTree as E; r = E.parse(sys.argv[1]).getroot(); print(sum(1 for e in r.iter() if e.tag.endswith('polyline') and e.get('stroke') == '#0000FF'))"])
+        .arg(&svg)
+        .output()
+        .expect("python3");
+    assert!(
+        parsed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&parsed.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&parsed.stdout).trim(), "2");
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        text.contains("max_u (m/s)") && text.contains("newton_iterations (1)"),
+        "axis labels with units"
+    );
+    let o = fbi(&["plot", c, "--columns", "max_uu"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("no column 'max_uu'; the monitor has: time, step"),
+        "{}",
+        stderr(&o)
+    );
 }

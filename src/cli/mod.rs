@@ -87,6 +87,19 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         np: usize,
     },
+    /// Plot monitor columns over time: CASE/fbi/native/monitor.csv (or
+    /// fbi/openfoam/) to monitor.svg next to it, one panel per column.
+    Plot {
+        /// The case directory of a run.
+        case: PathBuf,
+        /// Columns to plot (comma-separated); default: max_u and the
+        /// iteration, violation and wall-time columns the monitor has.
+        #[arg(long, value_delimiter = ',')]
+        columns: Vec<String>,
+        /// Plot the OpenFOAM path's monitor.
+        #[arg(long)]
+        openfoam: bool,
+    },
     /// Build the native mesh of a case from system/blockMeshDict and print its size.
     Mesh {
         /// The case directory (its system/blockMeshDict).
@@ -252,10 +265,32 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             json,
             write_polymesh,
         } => mesh::run(&case, json, write_polymesh),
+        Command::Plot { case, columns, openfoam } => plot(&case, columns, openfoam),
         Command::Foam {
             command: FoamCommand::ParseCheck { dir, json },
         } => foam_parse_check(&dir, json),
     }
+}
+
+fn plot(case: &std::path::Path, columns: Vec<String>, openfoam: bool) -> anyhow::Result<i32> {
+    let dir = case.join(if openfoam { "fbi/openfoam" } else { "fbi/native" });
+    let csv = dir.join("monitor.csv");
+    let table = crate::output::MonitorTable::read(&csv)?;
+    let columns = if columns.is_empty() {
+        ["max_u", "newton_iterations", "linear_iterations", "coupling_iterations", "violation", "penalty_force", "wall_seconds"]
+            .iter()
+            .filter(|c| table.index(c).is_some())
+            .map(|c| c.to_string())
+            .collect()
+    } else {
+        columns
+    };
+    anyhow::ensure!(!columns.is_empty(), "{}: no column to plot; name some with --columns", csv.display());
+    let panels = crate::output::plot::monitor_panels(&table, &columns).map_err(|e| anyhow::anyhow!("{}: {e}", csv.display()))?;
+    let svg = dir.join("monitor.svg");
+    crate::output::plot::write_svg(&svg, &panels, "time (s)").map_err(anyhow::Error::msg)?;
+    println!("{}: {} over time ({} rows) in {}", csv.display(), columns.join(", "), table.rows.len(), svg.display());
+    Ok(0)
 }
 
 fn foam_parse_check(dir: &std::path::Path, json: bool) -> anyhow::Result<i32> {

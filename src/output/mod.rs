@@ -5,6 +5,7 @@
 //! half-written file.
 
 pub mod csv;
+pub mod plot;
 pub mod pvd;
 pub mod restart;
 pub mod rundir;
