@@ -188,6 +188,17 @@ pub fn parse_beam_case(dict: Dict, file: &Path) -> Result<BeamCase, FoamError> {
     rest.remove("output");
     rest.remove("variables");
     let properties: BeamProperties = crate::foam::from_dict(&rest, file)?;
+    if let Some(c) = &coupling {
+        let radius = |name: &str| section_radius(&properties, name);
+        if let Err(msg) = c.validate_model(properties.beams.keys().map(String::as_str), radius) {
+            let text = msg.strip_prefix("coupling/model: ").unwrap_or(&msg);
+            let d = dict.dict("coupling");
+            let span = d
+                .and_then(|d| d.get("model"))
+                .map_or(dict.span, |e| e.span);
+            return Err(at(file, span, "coupling/model", text));
+        }
+    }
     Ok(BeamCase {
         file: file.to_path_buf(),
         properties,
@@ -209,10 +220,7 @@ impl BeamCase {
     /// `name[k]` counts as its beam): the section's `radius`, or
     /// sqrt(area / pi). None for an unknown name.
     pub fn radius(&self, name: &str) -> Option<f64> {
-        let base = name.split('[').next().unwrap_or(name);
-        let s = &self.properties.beams.get(base)?.section;
-        s.radius
-            .or_else(|| s.area.map(|a| (a / std::f64::consts::PI).sqrt()))
+        section_radius(&self.properties, name)
     }
 
     /// A beam-module error as a file error at the entry it names.
@@ -225,6 +233,14 @@ impl BeamCase {
             other => at(&self.file, self.dict.span, "beams", other.to_string()),
         }
     }
+}
+
+/// See [`BeamCase::radius`].
+fn section_radius(props: &BeamProperties, name: &str) -> Option<f64> {
+    let base = name.split('[').next().unwrap_or(name);
+    let s = &props.beams.get(base)?.section;
+    s.radius
+        .or_else(|| s.area.map(|a| (a / std::f64::consts::PI).sqrt()))
 }
 
 /// The span of the innermost existing entry along a dotted entry path

@@ -8,6 +8,9 @@
 //!     algorithm   beamToFluid;    // beamToFluid | fluidToBeam | twoWay
 //!     penalty     1e4;            // eps (N s / m^2 per unit length)
 //!     gaussPoints 6;              // per segment
+//!     model       line;           // line | crossSection (see super::section)
+//!     sectionPoints 8;            // crossSection: lines around the perimeter
+//!     sectionCentreWeight 0;      // crossSection: weight share of the centreline
 //!     beams       (obstacle);     // optional: coupled beams (default all)
 //!     maxIterations 20;           // fluidToBeam / twoWay fixed point
 //!     tolerance   1e-8;           // relative change of the beam force
@@ -27,6 +30,8 @@
 //! and as `coupling_converged 0` in monitor.csv.
 
 use serde::Deserialize;
+
+use super::section::{CouplingModel, SectionParams};
 
 /// Which way information flows.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
@@ -81,6 +86,13 @@ pub struct CouplingConfig {
     pub penalty: f64,
     /// Gauss points per segment. Default 6.
     pub gauss_points: usize,
+    /// Where the constraint is imposed: the centreline (`line`, default)
+    /// or the cross-section's perimeter (`crossSection`, beamToFluid only).
+    pub model: CouplingModel,
+    /// crossSection: integration lines around the perimeter (>= 3). Default 8.
+    pub section_points: usize,
+    /// crossSection: share of the weight on the centreline, in [0, 1). Default 0.
+    pub section_centre_weight: f64,
     /// Names of the coupled beams; empty means every beam.
     pub beams: Vec<String>,
     /// Fixed-point iterations per step (fluidToBeam). Default 20.
@@ -112,6 +124,9 @@ impl Default for CouplingConfig {
             algorithm: Algorithm::BeamToFluid,
             penalty: 1e4,
             gauss_points: 6,
+            model: CouplingModel::Line,
+            section_points: 8,
+            section_centre_weight: 0.0,
             beams: Vec::new(),
             max_iterations: 20,
             tolerance: 1e-8,
@@ -134,8 +149,66 @@ impl CouplingConfig {
         })
     }
 
+    /// The coupling model's parameters.
+    pub fn section(&self) -> SectionParams {
+        SectionParams {
+            model: self.model,
+            points: self.section_points,
+            centre_weight: self.section_centre_weight,
+        }
+    }
+
+    /// Checks the model against the coupled beams' radii (`radius(name)`,
+    /// None when the beam has no section radius) and the algorithm; the
+    /// message names the entry and the beam.
+    pub fn validate_model<'a>(
+        &self,
+        beams: impl IntoIterator<Item = &'a str>,
+        radius: impl Fn(&str) -> Option<f64>,
+    ) -> Result<(), String> {
+        if self.model == CouplingModel::Line {
+            return Ok(());
+        }
+        for b in beams {
+            if !self.beams.is_empty() && !self.beams.iter().any(|n| n == b) {
+                continue;
+            }
+            if self.algorithm != Algorithm::BeamToFluid {
+                return Err(format!(
+                    "coupling/model: crossSection is implemented for algorithm beamToFluid only \
+                     (the beam force and its linearisation on the perimeter are not), \
+                     but beam '{b}' is coupled with {:?}; use model line",
+                    self.algorithm
+                ));
+            }
+            match radius(b) {
+                Some(r) if r > 0.0 && r.is_finite() => {}
+                r => {
+                    return Err(format!(
+                        "coupling/model: crossSection needs a positive section radius, \
+                         beam '{b}' has {}; give `section {{ radius R; }}` or use model line",
+                        r.map_or("none".to_string(), |r| r.to_string())
+                    ))
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Checks ranges; the message names the entry.
     pub fn validate(&self) -> Result<(), String> {
+        if self.section_points < 3 {
+            return Err(format!(
+                "coupling/sectionPoints: must be at least 3, found {}",
+                self.section_points
+            ));
+        }
+        if !(self.section_centre_weight >= 0.0 && self.section_centre_weight < 1.0) {
+            return Err(format!(
+                "coupling/sectionCentreWeight: must lie in [0, 1), found {}",
+                self.section_centre_weight
+            ));
+        }
         if !(self.penalty > 0.0 && self.penalty.is_finite()) {
             return Err(format!(
                 "coupling/penalty: must be positive, found {}",

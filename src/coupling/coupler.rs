@@ -22,6 +22,7 @@ use thiserror::Error;
 use super::penalty::{coupling_points, CouplingPoint, PenaltyMatrices, ScalarTriplets};
 use super::project::{integration_points, ProjectError, ProjectParams};
 use super::search::{search, SearchError, SearchParams};
+use super::section::{CouplingModel, SectionLines, SectionParams};
 use super::segment::{segment, SegmentError, SegmentParams};
 use crate::beam::hermite::HermiteElement;
 use crate::beam::{BeamState, BeamSystem};
@@ -36,6 +37,8 @@ pub struct CouplerParams {
     pub segment: SegmentParams,
     /// Gauss points per segment and projection tolerances.
     pub project: ProjectParams,
+    /// The coupling model: centreline or cross-section perimeter lines.
+    pub section: SectionParams,
     /// A beam whose centreline DoFs changed by at most `move_tol` times the
     /// beam model size since its geometry was built has not moved. Default
     /// 1e-12 (round-off of a beam at rest stays far below).
@@ -48,6 +51,7 @@ impl Default for CouplerParams {
             search: SearchParams::default(),
             segment: SegmentParams::default(),
             project: ProjectParams::default(),
+            section: SectionParams::default(),
             move_tol: 1e-12,
         }
     }
@@ -65,6 +69,10 @@ pub enum CouplingError {
     Segment { beam: String, source: SegmentError },
     #[error("beam '{beam}': Gauss point projection failed: {source}")]
     Project { beam: String, source: ProjectError },
+    #[error("beam '{beam}': coupling model crossSection needs a positive section radius, found {radius}")]
+    NoRadius { beam: String, radius: f64 },
+    #[error("{radii} radii given for {beams} beams")]
+    RadiiCount { radii: usize, beams: usize },
     #[error("the fluid mesh has {cells} cells, its bins {bins}")]
     BinsMismatch { cells: usize, bins: usize },
 }
@@ -93,6 +101,10 @@ struct CoupledBeam {
     elements: Range<usize>,
     /// Scalar centreline DoFs of the elements (for the moved test).
     dofs: Vec<usize>,
+    /// Index in the system's beams.
+    system_beam: usize,
+    /// Cross-section radius (set by [`Coupler::with_radii`]).
+    radius: f64,
     geometry: Option<BeamGeometry>,
 }
 
@@ -179,8 +191,9 @@ impl Coupler {
         let beams = system
             .beams()
             .iter()
-            .filter(|b| names.is_empty() || names.iter().any(|n| n == base_name(&b.name)))
-            .map(|b| {
+            .enumerate()
+            .filter(|(_, b)| names.is_empty() || names.iter().any(|n| n == base_name(&b.name)))
+            .map(|(system_beam, b)| {
                 let mut dofs: Vec<usize> = b
                     .elements
                     .clone()
@@ -192,6 +205,8 @@ impl Coupler {
                     name: b.name.clone(),
                     elements: b.elements.clone(),
                     dofs,
+                    system_beam,
+                    radius: 0.0,
                     geometry: None,
                 }
             })
@@ -205,6 +220,37 @@ impl Coupler {
             matrices: PenaltyMatrices::default(),
             scale: system.size().max(f64::MIN_POSITIVE),
         })
+    }
+
+    /// Sets the cross-section radius of every system beam (`radii[i]` of
+    /// `system.beams()[i]`); the crossSection model needs a positive radius
+    /// on every coupled beam.
+    pub fn with_radii(mut self, radii: &[f64]) -> Result<Self, CouplingError> {
+        let n = self.beams.iter().map(|b| b.system_beam + 1).max().unwrap_or(0);
+        if radii.len() < n {
+            return Err(CouplingError::RadiiCount {
+                radii: radii.len(),
+                beams: n,
+            });
+        }
+        for b in &mut self.beams {
+            b.radius = radii[b.system_beam];
+        }
+        self.check_radii()?;
+        Ok(self)
+    }
+
+    fn check_radii(&self) -> Result<(), CouplingError> {
+        if self.params.section.model == CouplingModel::Line {
+            return Ok(());
+        }
+        match self.beams.iter().find(|b| !(b.radius > 0.0 && b.radius.is_finite())) {
+            Some(b) => Err(CouplingError::NoRadius {
+                beam: base_name(&b.name).to_string(),
+                radius: b.radius,
+            }),
+            None => Ok(()),
+        }
     }
 
     pub fn penalty(&self) -> f64 {
@@ -255,6 +301,7 @@ impl Coupler {
                 bins: bins.n_cells(),
             });
         }
+        self.check_radii()?;
         let mut st = GeometryStats::default();
         let tol = self.params.move_tol * self.scale;
         let mut changed = false;
@@ -279,22 +326,24 @@ impl Coupler {
                 .map(|e| system.element_hermite(e, state))
                 .collect();
             let t0 = Instant::now();
-            let pairs = search(mesh, bins, &curves, &self.params.search).map_err(|source| {
-                CouplingError::Search {
-                    beam: b.name.clone(),
-                    source,
-                }
-            })?;
-            let t1 = Instant::now();
-            let seg =
-                segment(mesh, bins, &curves, &pairs, &self.params.segment).map_err(|source| {
-                    CouplingError::Segment {
+            let radius = b.radius;
+            let lines = SectionLines::new(&curves, |_| radius, &self.params.section);
+            let pairs =
+                search(mesh, bins, &lines.curves, &self.params.search).map_err(|source| {
+                    CouplingError::Search {
                         beam: b.name.clone(),
                         source,
                     }
                 })?;
+            let t1 = Instant::now();
+            let seg = segment(mesh, bins, &lines.curves, &pairs, &self.params.segment).map_err(
+                |source| CouplingError::Segment {
+                    beam: b.name.clone(),
+                    source,
+                },
+            )?;
             let t2 = Instant::now();
-            let ip = integration_points(mesh, &curves, &seg, &self.params.project).map_err(
+            let ip = integration_points(mesh, &lines.curves, &seg, &self.params.project).map_err(
                 |source| CouplingError::Project {
                     beam: b.name.clone(),
                     source,
@@ -302,7 +351,7 @@ impl Coupler {
             )?;
             let first = b.elements.start;
             let vectors = &self.element_vectors;
-            let local = coupling_points(&seg, &ip);
+            let local = coupling_points(&seg, &ip, &lines, &curves);
             let matrices = assemble_by_segment(mesh, &curves, |e| vectors[first + e], &local);
             let points: Vec<CouplingPoint> = local
                 .into_iter()
@@ -323,7 +372,12 @@ impl Coupler {
                     .iter()
                     .filter(|s| !s.shared_with.is_empty())
                     .count(),
-                uncovered_length: seg.total_uncovered_length(),
+                uncovered_length: seg
+                    .uncovered_length
+                    .iter()
+                    .zip(&lines.fraction)
+                    .map(|(l, f)| l * f)
+                    .sum(),
                 coupled_length: points.iter().map(|p| p.weight).sum(),
                 points,
                 matrices,

@@ -3,6 +3,8 @@
 //!
 //! Geometry stages (no physics): [`search()`] -> [`segment()`] (hexahedra)
 //! or [`segment_poly()`] (OpenFOAM's polyhedra) -> [`integration_points`];
+//! the [`section`] model says on which lines (the centreline, or the
+//! perimeter of the cross-section) the stages run;
 //! physics on top: [`penalty`] (K_FF, K_FB, K_BB),
 //! [`Coupler`] (the matrices of the current beam configuration, rebuilt
 //! only for beams that moved), [`algorithm`] (one coupled time step,
@@ -20,6 +22,7 @@ pub mod poly_segment;
 pub mod project;
 pub mod quasi_newton;
 pub mod search;
+pub mod section;
 pub mod segment;
 
 pub use algorithm::{advance_beams, CouplingStepReport, CouplingStepper, StepError};
@@ -31,4 +34,5 @@ pub use geometry::{Curve, GaussRule, Line};
 pub use poly_segment::segment_poly;
 pub use project::{integration_points, IntegrationPoints, ProjectParams, ProjectionPoint};
 pub use search::{search, CandidatePair, SearchParams};
+pub use section::{CouplingModel, SectionLines, SectionParams};
 pub use segment::{segment, Segment, SegmentParams, Segmentation};

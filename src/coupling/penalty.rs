@@ -17,6 +17,7 @@
 use nalgebra::Vector3;
 
 use super::project::IntegrationPoints;
+use super::section::SectionLines;
 use super::segment::Segmentation;
 use crate::beam::hermite::HermiteElement;
 use crate::mesh::{hex8_shape, HexMesh};
@@ -36,13 +37,28 @@ pub struct CouplingPoint {
 }
 
 /// The coupling points of a segmentation's Gauss points (weights in arc
-/// length). In the FEM path a segment on a face shared by several cells is
-/// integrated once, in its owner cell: N_k is continuous across faces, so
-/// the owner's shape functions give the same integrals.
-pub fn coupling_points(segmentation: &Segmentation, points: &IntegrationPoints) -> Vec<CouplingPoint> {
+/// length). The segmentation is of `lines.curves` (the centreline in the
+/// line model, the perimeter lines in the cross-section model, see
+/// [`super::section`]); each point goes to its line's centreline element
+/// with [`SectionLines::arc_weight`]. In the FEM path a segment on a face
+/// shared by several cells is integrated once, in its owner cell: N_k is
+/// continuous across faces, so the owner's shape functions give the same
+/// integrals.
+pub fn coupling_points(
+    segmentation: &Segmentation,
+    points: &IntegrationPoints,
+    lines: &SectionLines,
+    centre: &[HermiteElement],
+) -> Vec<CouplingPoint> {
     points
         .with_segments(segmentation)
-        .map(|(s, p)| CouplingPoint { element: s.beam_element, eta: p.eta, cell: s.cell, xi: p.xi, weight: p.arc_weight() })
+        .map(|(s, p)| CouplingPoint {
+            element: lines.element[s.beam_element],
+            eta: p.eta,
+            cell: s.cell,
+            xi: p.xi,
+            weight: lines.arc_weight(centre, s.beam_element, p.eta, p.weight),
+        })
         .collect()
 }
 

@@ -177,11 +177,13 @@ pub fn build_coupling(
             n_gauss: config.gauss_points,
             ..Default::default()
         },
+        section: config.section(),
         ..Default::default()
     };
     let bins = CellBins::new(mesh)?;
     let sys = &beams.model.system;
-    let mut coupler = Coupler::new(sys, &config.beams, config.penalty, params)?;
+    let mut coupler =
+        Coupler::new(sys, &config.beams, config.penalty, params)?.with_radii(&beams.radii)?;
     coupler.update(mesh, &bins, sys, sys.state())?;
     Ok(CouplingScene {
         coupler,
