@@ -50,6 +50,17 @@ pub enum Algorithm {
     TwoWay,
 }
 
+impl Algorithm {
+    /// The dictionary keyword.
+    pub fn keyword(self) -> &'static str {
+        match self {
+            Algorithm::BeamToFluid => "beamToFluid",
+            Algorithm::FluidToBeam => "fluidToBeam",
+            Algorithm::TwoWay => "twoWay",
+        }
+    }
+}
+
 /// At which time the penalty force acts on a dynamic beam.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "camelCase")]
@@ -177,8 +188,8 @@ impl CouplingConfig {
                 return Err(format!(
                     "coupling/model: crossSection is implemented for algorithm beamToFluid only \
                      (the beam force and its linearisation on the perimeter are not), \
-                     but beam '{b}' is coupled with {:?}; use model line",
-                    self.algorithm
+                     but beam '{b}' is coupled with {}; use model line",
+                    self.algorithm.keyword()
                 ));
             }
             match radius(b) {

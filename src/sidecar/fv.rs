@@ -26,7 +26,7 @@
 use thiserror::Error;
 
 use crate::beam::hermite::HermiteElement;
-use crate::coupling::{search, segment, GaussRule, SearchParams, SegmentParams, Segmentation};
+use crate::coupling::{search, segment, GaussRule, SectionLines, SearchParams, SegmentParams, Segmentation};
 use crate::mesh::locate::CellBins;
 use crate::mesh::HexMesh;
 
@@ -119,10 +119,13 @@ pub fn segment_beams(
     )?)
 }
 
-/// L_c and b_c of a segmentation, with `velocities[e]` the Hermite
+/// L_c and b_c of a segmentation of `lines.curves` (the coupling model's
+/// integration lines of the centreline elements `curves`, see
+/// [`crate::coupling::section`]), with `velocities[e]` the Hermite
 /// interpolation of element e's centreline velocity.
 pub fn cell_coupling(
     seg: &Segmentation,
+    lines: &SectionLines,
     curves: &[HermiteElement],
     velocities: &[HermiteElement],
     rule: &GaussRule,
@@ -136,10 +139,10 @@ pub fn cell_coupling(
     // (cell, length, b) per piece, then summed per cell.
     let mut parts: Vec<(usize, f64, [f64; 3])> = Vec::new();
     for s in &seg.segments {
-        let (c, v) = (&curves[s.beam_element], &velocities[s.beam_element]);
+        let v = &velocities[lines.element[s.beam_element]];
         let (mut l, mut b) = (0.0, [0.0; 3]);
         for (eta, w) in rule.on(s.eta_a, s.eta_b) {
-            let ds = w * c.dr(eta).norm();
+            let ds = lines.arc_weight(curves, s.beam_element, eta, w);
             let vb = v.r(eta);
             l += ds;
             for k in 0..3 {
@@ -183,8 +186,10 @@ pub struct BeamPenalty {
 impl BeamPenalty {
     /// F_u and K_BB on a segmentation; `u(cell)` is the cell velocity
     /// (None: the cell's velocity is unknown, which is a bug of the caller).
+    /// `seg` is a segmentation of `lines.curves`, as in [`cell_coupling`].
     pub fn new(
         seg: &Segmentation,
+        lines: &SectionLines,
         curves: &[HermiteElement],
         rule: &GaussRule,
         u: impl Fn(usize) -> Option<[f64; 3]>,
@@ -193,7 +198,7 @@ impl BeamPenalty {
         let mut fu = vec![[[0.0; 3]; 4]; ne];
         let mut kbb = vec![[[0.0; 4]; 4]; ne];
         for s in &seg.segments {
-            let e = s.beam_element;
+            let e = lines.element[s.beam_element];
             let c = &curves[e];
             // Mean velocity of the cells the piece lies in.
             let mut uf = [0.0; 3];
@@ -204,7 +209,7 @@ impl BeamPenalty {
                 }
             }
             for (eta, w) in rule.on(s.eta_a, s.eta_b) {
-                let ds = w * c.dr(eta).norm();
+                let ds = lines.arc_weight(curves, s.beam_element, eta, w);
                 let h = c.weights(eta);
                 for a in 0..4 {
                     for k in 0..3 {
@@ -276,7 +281,7 @@ mod tests {
         let curves = straight([0.5, 0.0, 0.5], [0.5, 0.5, 0.5], 3);
         let seg = segment_beams(&mesh, &bins, &curves).unwrap();
         let v = uniform([0.0, 0.0, 2.0], 3);
-        let cc = cell_coupling(&seg, &curves, &v, &GaussRule::legendre(6)).unwrap();
+        let cc = cell_coupling(&seg, &SectionLines::line(&curves), &curves, &v, &GaussRule::legendre(6)).unwrap();
         // Two layers of cells in y, four around the edge in each.
         assert_eq!(cc.cells.len(), 8, "{:?}", cc.cells);
         for (i, l) in cc.length.iter().enumerate() {
@@ -318,6 +323,7 @@ mod tests {
         let seg = segment_beams(&mesh, &bins, &curves).unwrap();
         let cc = cell_coupling(
             &seg,
+            &SectionLines::line(&curves),
             &curves,
             &uniform([1.0, -2.0, 0.5], 1),
             &GaussRule::legendre(6),
@@ -347,12 +353,12 @@ mod tests {
         let vb = [0.3, 0.0, -0.1];
         let vel = uniform(vb, 4);
         let rule = GaussRule::legendre(6);
-        let cc = cell_coupling(&seg, &curves, &vel, &rule).unwrap();
+        let cc = cell_coupling(&seg, &SectionLines::line(&curves), &curves, &vel, &rule).unwrap();
         let ucell = |c: usize| [1.0 + c as f64 * 0.01, 0.2, (c % 3) as f64];
         let u: Vec<[f64; 3]> = cc.cells.iter().map(|&c| ucell(c)).collect();
         let eps = 7.0;
         let on_beam = cc.fluid_force(&u, eps);
-        let pen = BeamPenalty::new(&seg, &curves, &rule, |c| Some(ucell(c))).unwrap();
+        let pen = BeamPenalty::new(&seg, &SectionLines::line(&curves), &curves, &rule, |c| Some(ucell(c))).unwrap();
         let mut total = [0.0; 3];
         for e in 0..4 {
             // Nodal velocity vb at both nodes, zero tangent rates: v_b = vb.
@@ -372,6 +378,6 @@ mod tests {
                 "{total:?} vs {on_beam:?}"
             );
         }
-        assert!(BeamPenalty::new(&seg, &curves, &rule, |_| None).is_err());
+        assert!(BeamPenalty::new(&seg, &SectionLines::line(&curves), &curves, &rule, |_| None).is_err());
     }
 }

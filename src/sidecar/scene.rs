@@ -18,6 +18,7 @@ use crate::beam::hermite::HermiteElement;
 use crate::beam::{BeamError, BeamModel, BeamState, BeamSystem, External, StepReport};
 use crate::case::beams::BeamCase;
 use crate::coupling::config::{Algorithm, CouplingConfig};
+use crate::coupling::SectionLines;
 use crate::foam::FoamError;
 
 use super::fv::BeamPenalty;
@@ -139,6 +140,23 @@ impl BeamScene {
             .iter()
             .map(|&e| s.element_hermite(e, s.state()))
             .collect()
+    }
+
+    /// The coupling model's integration lines of the coupled elements
+    /// whose current centrelines are `curves` (see [`crate::coupling::section`]).
+    pub fn section_lines(&self, curves: &[HermiteElement]) -> SectionLines {
+        let sys = &self.model.system;
+        let radius: Vec<f64> = self
+            .coupled
+            .iter()
+            .map(|&e| {
+                sys.beams()
+                    .iter()
+                    .position(|b| b.elements.contains(&e))
+                    .map_or(0.0, |b| self.radii[b])
+            })
+            .collect();
+        SectionLines::new(curves, |k| radius[k], &self.coupling.section())
     }
 
     /// Current centreline velocities of the coupled elements.

@@ -31,7 +31,7 @@ use thiserror::Error;
 
 use crate::case::{Control, Transport};
 use crate::coupling::config::Algorithm;
-use crate::coupling::{GaussRule, Segmentation};
+use crate::coupling::{GaussRule, SectionLines, Segmentation};
 use crate::foam::polymesh::{PolyMesh, PolyMeshError};
 use crate::mesh::locate::LocateError;
 use crate::mesh::poly::PolyCellsError;
@@ -113,8 +113,10 @@ pub struct Sidecar {
     rho: f64,
     rule: GaussRule,
     control: Control,
-    /// Segmentation and centrelines of the coupled elements at the current time.
+    /// Segmentation of the coupling model's lines, the lines and the
+    /// centrelines of the coupled elements at the current time.
     seg: Segmentation,
+    lines: SectionLines,
     curves: Vec<crate::beam::hermite::HermiteElement>,
     cc: CellCoupling,
     segmentations: usize,
@@ -199,6 +201,7 @@ impl Sidecar {
             rule,
             control: control.clone(),
             seg: Segmentation::default(),
+            lines: SectionLines::default(),
             curves: Vec::new(),
             cc: CellCoupling::default(),
             segmentations: 0,
@@ -232,9 +235,16 @@ impl Sidecar {
             return Ok(());
         };
         self.curves = scene.curves();
-        self.seg = self.cells.segment(&self.curves)?;
+        self.lines = scene.section_lines(&self.curves);
+        self.seg = self.cells.segment(&self.lines.curves)?;
         self.segmentations += 1;
-        self.cc = cell_coupling(&self.seg, &self.curves, &scene.velocities(), &self.rule)?;
+        self.cc = cell_coupling(
+            &self.seg,
+            &self.lines,
+            &self.curves,
+            &scene.velocities(),
+            &self.rule,
+        )?;
         Ok(())
     }
 
@@ -334,7 +344,7 @@ impl Sidecar {
         if let Some(scene) = self.scene.as_mut().filter(|s| s.moving) {
             let penalty = if scene.coupling.algorithm == Algorithm::FluidToBeam {
                 let cc = &self.cc;
-                let p = BeamPenalty::new(&self.seg, &self.curves, &self.rule, |c| {
+                let p = BeamPenalty::new(&self.seg, &self.lines, &self.curves, &self.rule, |c| {
                     cc.index(c).map(|i| v.u[i])
                 })
                 .map_err(|cell| SidecarError::MissingVelocity { step, cell })?;
