@@ -56,6 +56,11 @@ pub fn tasks() -> Vec<Task> {
             run: scenes::obstacle_front,
         },
         Task {
+            name: "coupling-models",
+            about: "line vs crossSection coupling on a cylinder in a box (Re 2, steady, native), h = 2d .. d/4 (FBI_BENCH_CM_N), rms u_x error on three lines and drag per length against a body-fitted simpleFoam reference; CSV + JSON + SVG",
+            run: scenes::coupling_models,
+        },
+        Task {
             name: "mesh-channel96",
             about: "build, write, read the paper's 96x32x32 channel mesh; vs blockMesh",
             run: mesh::channel96,

@@ -150,7 +150,11 @@ impl SectionLines {
 /// when the chord vanishes).
 fn reference_axis(c: &HermiteElement) -> Vector3<f64> {
     let chord = c.d2 - c.d1;
-    let d = if chord.norm_squared() > 0.0 { chord } else { c.t1 };
+    let d = if chord.norm_squared() > 0.0 {
+        chord
+    } else {
+        c.t1
+    };
     let a = d.abs();
     if a.x <= a.y && a.x <= a.z {
         Vector3::x()
@@ -246,7 +250,10 @@ mod tests {
         let l = SectionLines::new(&centre, |_| 0.05, &params(8, 0.2));
         assert_eq!(l.len(), 18);
         for e in 0..2 {
-            let f: f64 = (0..l.len()).filter(|&k| l.element[k] == e).map(|k| l.fraction[k]).sum();
+            let f: f64 = (0..l.len())
+                .filter(|&k| l.element[k] == e)
+                .map(|k| l.fraction[k])
+                .sum();
             assert!((f - 1.0).abs() < 1e-15);
         }
         for (k, curve) in l.curves.iter().enumerate() {

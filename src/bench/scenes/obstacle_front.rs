@@ -168,7 +168,7 @@ pub fn read_reference(level: Option<u32>) -> anyhow::Result<(u32, Vec<ReferenceL
 }
 
 /// (coordinate, u_x) rows of an OpenFOAM `raw` set file (columns s Ux Uy Uz).
-fn read_xy(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
+pub(crate) fn read_xy(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     text.lines()

@@ -1,0 +1,452 @@
+//! `fbi bench coupling-models`: the line and cross-section coupling models
+//! on a cylinder in a box, refined from h = 2d to h = d/4, against a
+//! body-fitted solution of the same cylinder.
+//!
+//! The scene (`foam-cases/cylinder-box`): a rigid cylinder of diameter
+//! d = 0.1 along z at (0.4, 0.3) in the box [0, 1.2] x [0, 0.6] x [0, 0.1],
+//! uniform inflow 1, zero-traction outflow, slip walls, nu = 0.05 (Re = 2),
+//! steady (`ddtSchemes steadyState`, one solve), one cell deep in z, so the
+//! flow is two-dimensional. The reference
+//! (`foam-cases/cylinder-box-bodyfitted`) is something fbi did not
+//! compute: the cylinder as a no-slip hole in an O-grid, blockMesh +
+//! simpleFoam, its lines and drag stored in `reference/level-L/` (the
+//! finest level stored is used; `summary.txt` has its drag).
+//!
+//! Per model (`line`, `crossSection` with 16 perimeter lines) and mesh
+//! (nx = 6, 12, 24, 48: h = 0.2, 0.1, 0.05, 0.025 = 2d ... d/4;
+//! `FBI_BENCH_CM_N` overrides the list), the native path (`fbi run`, a
+//! child process): rms and max of |u_x - u_x,ref| over the reference
+//! points of each line ([`LINES`]; points inside the cylinder are not in
+//! the reference), and the drag per unit length, the net penalty force
+//! over the coupled length (`penalty_force_total / coupled_length` of
+//! monitor.csv), against the body-fitted drag. The coupling's own cost
+//! (search, segmentation, integration: `t_search + t_segment +
+//! t_integrate` of monitor.csv) is reported per run.
+//!
+//! Checks: with crossSection the rms error on every line decreases from
+//! each mesh to the next; the observed order between the two finest
+//! meshes is reported; the drag at the finest mesh is within 5 % of the
+//! body-fitted drag. The line model's figures are reported beside them
+//! (no check: it is expected to stall below h = d).
+//! Output (`$FBI_BENCH_DIR/coupling-models`): `coupling-models.csv`,
+//! `coupling-models.json` (the report), `coupling-models.svg`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::Context;
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use super::obstacle_front::read_xy;
+use super::process::run_child;
+use crate::bench::{bench_dir, load_average};
+use crate::compare::native_velocity_at;
+use crate::report::{Check, Report, Table};
+use crate::verify::cases::edited_copy;
+
+/// The cylinder's diameter.
+pub const DIAMETER: f64 = 0.1;
+/// The box's depth (the coupled length of the cylinder).
+pub const DEPTH: f64 = 0.1;
+
+/// A reference line: `name` as in the reference case's `sets`, along
+/// coordinate `axis` through `at`.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct LineDef {
+    pub name: &'static str,
+    pub at: [f64; 3],
+    pub axis: usize,
+}
+
+impl LineDef {
+    pub fn point(&self, s: f64) -> Vector3<f64> {
+        let mut p = Vector3::from(self.at);
+        p[self.axis] = s;
+        p
+    }
+}
+
+/// The `sets` of `foam-cases/cylinder-box-bodyfitted/system/controlDict`.
+pub const LINES: [LineDef; 3] = [
+    // Behind the cylinder, 2 radii downstream of its axis.
+    LineDef {
+        name: "x0.6_vertical",
+        at: [0.6, 0.0, 0.05],
+        axis: 1,
+    },
+    // Across the cylinder's axis: the flow beside it.
+    LineDef {
+        name: "x0.4_vertical",
+        at: [0.4, 0.0, 0.05],
+        axis: 1,
+    },
+    // Streamwise, 2 radii off the axis.
+    LineDef {
+        name: "y0.4_streamwise",
+        at: [0.0, 0.4, 0.05],
+        axis: 0,
+    },
+];
+
+/// The stored body-fitted reference: level, per line (coordinate, u_x),
+/// drag per unit length.
+#[derive(Clone, Debug)]
+pub struct Reference {
+    pub level: u32,
+    pub lines: Vec<Vec<(f64, f64)>>,
+    pub drag: f64,
+}
+
+fn reference_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/cylinder-box-bodyfitted/reference")
+}
+
+/// The finest complete level stored (or `level`).
+pub fn read_reference(level: Option<u32>) -> anyhow::Result<Reference> {
+    let root = reference_root();
+    let complete = |l: u32| {
+        let d = root.join(format!("level-{l}"));
+        d.join("summary.txt").is_file()
+            && LINES
+                .iter()
+                .all(|x| d.join(format!("{}_U.xy", x.name)).is_file())
+    };
+    let level = match level {
+        Some(l) => l,
+        None => std::fs::read_dir(&root)
+            .with_context(|| format!("cannot read {}", root.display()))?
+            .flatten()
+            .filter_map(|e| e.file_name().to_str()?.strip_prefix("level-")?.parse().ok())
+            .filter(|&l| complete(l))
+            .max()
+            .with_context(|| format!("{}: no complete reference level", root.display()))?,
+    };
+    anyhow::ensure!(
+        complete(level),
+        "{}: level {level} is not stored",
+        root.display()
+    );
+    let dir = root.join(format!("level-{level}"));
+    let lines = LINES
+        .iter()
+        .map(|l| read_xy(&dir.join(format!("{}_U.xy", l.name))))
+        .collect::<anyhow::Result<_>>()?;
+    let summary = dir.join("summary.txt");
+    let text = std::fs::read_to_string(&summary)?;
+    let drag = text
+        .lines()
+        .find_map(|l| l.strip_prefix("drag_per_length "))
+        .and_then(|v| v.trim().parse().ok())
+        .with_context(|| format!("{}: no drag_per_length", summary.display()))?;
+    Ok(Reference { level, lines, drag })
+}
+
+/// One run: a model on a mesh.
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelRun {
+    pub model: String,
+    pub nx: usize,
+    pub h: f64,
+    pub h_over_d: f64,
+    /// Per line: rms and max |u_x - u_x,ref|.
+    pub rms: Vec<f64>,
+    pub max: Vec<f64>,
+    pub drag: f64,
+    pub drag_error_relative: f64,
+    pub segments: f64,
+    /// Search + segmentation + integration of the coupling (s).
+    pub t_coupling_geometry: f64,
+    pub t_fluid: f64,
+    pub wall_seconds: f64,
+}
+
+/// The last row of a monitor.csv as (column, value) lookups.
+fn last_monitor_row(path: &Path) -> anyhow::Result<impl Fn(&str) -> anyhow::Result<f64>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    let header: Vec<String> = lines
+        .next()
+        .context("empty monitor")?
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let row: Vec<f64> = lines
+        .last()
+        .context("monitor without rows")?
+        .split(',')
+        .map(|v| v.parse().unwrap_or(f64::NAN))
+        .collect();
+    let path = path.to_path_buf();
+    Ok(move |c: &str| {
+        let k = header
+            .iter()
+            .position(|h| h == c)
+            .with_context(|| format!("{}: no column {c}", path.display()))?;
+        Ok(row[k])
+    })
+}
+
+/// Runs `model` at `nx` cells along x on a copy of the case.
+pub fn run_model(
+    fbi: &Path,
+    model: &str,
+    nx: usize,
+    reference: &Reference,
+) -> anyhow::Result<ModelRun> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/cylinder-box");
+    let case = edited_copy(
+        &src,
+        &format!("coupling-models-{model}-{nx}"),
+        &[(
+            "constant/beamProperties",
+            "model       crossSection;",
+            &format!("model       {model};"),
+        )],
+    )?;
+    let size = case.join("system/caseSize");
+    let text = std::fs::read_to_string(&size)?;
+    let line = format!("nx {nx};  ny {};  nz 1;  beamElements 2;", nx / 2);
+    std::fs::write(
+        &size,
+        text.replace("nx 24;  ny 12;  nz 1;  beamElements 2;", &line),
+    )?;
+    let mut c = Command::new(fbi);
+    c.arg("run").arg(&case);
+    let child = run_child(&mut c, &case.join("log.fbi"))?;
+    anyhow::ensure!(
+        child.exit_code == Some(0),
+        "{}: fbi run failed (see {})",
+        case.display(),
+        case.join("log.err").display()
+    );
+    let points: Vec<Vector3<f64>> = reference
+        .lines
+        .iter()
+        .zip(&LINES)
+        .flat_map(|(r, l)| r.iter().map(|&(s, _)| l.point(s)))
+        .collect();
+    let (_, u) = native_velocity_at(&case, &points)?;
+    let mut at = u.into_iter();
+    let (mut rms, mut max) = (Vec::new(), Vec::new());
+    for r in &reference.lines {
+        let (mut s2, mut m, mut n) = (0.0, 0.0f64, 0usize);
+        for (&(_, uref), u) in r.iter().zip(at.by_ref().take(r.len())) {
+            let u = u.context("a reference point outside the mesh")?;
+            let e = (u[0] - uref).abs();
+            s2 += e * e;
+            m = m.max(e);
+            n += 1;
+        }
+        rms.push((s2 / n.max(1) as f64).sqrt());
+        max.push(m);
+    }
+    let col = last_monitor_row(&case.join("fbi/native/monitor.csv"))?;
+    let drag = col("penalty_force_total")? / col("coupled_length")?;
+    let run = ModelRun {
+        model: model.to_string(),
+        nx,
+        h: 1.2 / nx as f64,
+        h_over_d: 1.2 / nx as f64 / DIAMETER,
+        rms,
+        max,
+        drag,
+        drag_error_relative: (drag - reference.drag) / reference.drag,
+        segments: col("segments")?,
+        t_coupling_geometry: col("t_search")? + col("t_segment")? + col("t_integrate")?,
+        t_fluid: col("t_fluid")?,
+        wall_seconds: child.wall_seconds,
+    };
+    let _ = std::fs::remove_dir_all(&case);
+    Ok(run)
+}
+
+fn sizes_from_env() -> anyhow::Result<Vec<usize>> {
+    match std::env::var("FBI_BENCH_CM_N") {
+        Err(_) => Ok(vec![6, 12, 24, 48]),
+        Ok(s) => s
+            .split(',')
+            .map(|x| {
+                let n: usize = x
+                    .trim()
+                    .parse()
+                    .with_context(|| format!("FBI_BENCH_CM_N: '{x}'"))?;
+                anyhow::ensure!(n >= 2 && n % 2 == 0, "FBI_BENCH_CM_N: {n} is not even");
+                Ok(n)
+            })
+            .collect(),
+    }
+}
+
+/// `fbi bench coupling-models`.
+pub fn coupling_models() -> anyhow::Result<Report> {
+    let reference = read_reference(None)?;
+    let sizes = sizes_from_env()?;
+    let fbi = std::env::current_exe().context("the fbi binary")?;
+    let dir = bench_dir("coupling-models");
+    std::fs::create_dir_all(&dir)?;
+    let mut runs = Vec::new();
+    for model in ["line", "crossSection"] {
+        for &nx in &sizes {
+            eprintln!(
+                "coupling-models: {model}, h = {:.3}d ...",
+                1.2 / nx as f64 / DIAMETER
+            );
+            let r = run_model(&fbi, model, nx, &reference)?;
+            eprintln!(
+                "    rms u_x error {}, drag {:.4} ({:+.1} %), {:.1} s",
+                r.rms
+                    .iter()
+                    .map(|e| format!("{e:.3e}"))
+                    .collect::<Vec<_>>()
+                    .join(" / "),
+                r.drag,
+                100.0 * r.drag_error_relative,
+                r.wall_seconds
+            );
+            runs.push(r);
+        }
+    }
+    let mut table = Table::new(
+        "coupling-models",
+        &[
+            "model",
+            "h/d",
+            "rms x0.6",
+            "rms x0.4",
+            "rms y0.4",
+            "max x0.6",
+            "drag",
+            "drag err %",
+            "segments",
+            "t_geometry s",
+            "t_fluid s",
+            "wall s",
+        ],
+    );
+    for r in &runs {
+        table.push(vec![
+            r.model.as_str().into(),
+            r.h_over_d.into(),
+            r.rms[0].into(),
+            r.rms[1].into(),
+            r.rms[2].into(),
+            r.max[0].into(),
+            r.drag.into(),
+            (100.0 * r.drag_error_relative).into(),
+            r.segments.into(),
+            r.t_coupling_geometry.into(),
+            r.t_fluid.into(),
+            r.wall_seconds.into(),
+        ])?;
+    }
+    table.note(format!(
+        "reference: foam-cases/cylinder-box-bodyfitted/reference/level-{} (body-fitted, simpleFoam), drag {:.6} per unit length",
+        reference.level, reference.drag
+    ));
+    table.write_csv(&dir.join("coupling-models.csv"))?;
+    let mut report = Report::new("coupling-models");
+    let xs: Vec<&ModelRun> = runs.iter().filter(|r| r.model == "crossSection").collect();
+    let mut orders = Vec::new();
+    for (k, line) in LINES.iter().enumerate() {
+        let worst_ratio =
+            xs.windows(2)
+                .map(|w| w[1].rms[k] / w[0].rms[k])
+                .fold(
+                    f64::NAN,
+                    |a: f64, b| if a.is_nan() || b > a { b } else { a },
+                );
+        report.check(Check::at_most(
+            format!("crossSection, {}: largest ratio of rms errors from one mesh to the next (< 1: decreasing)", line.name),
+            worst_ratio,
+            1.0,
+        ));
+        if let [.., a, b] = xs.as_slice() {
+            orders.push((line.name, (a.rms[k] / b.rms[k]).log2() / (a.h / b.h).log2()));
+        }
+    }
+    if let Some(f) = xs.last() {
+        report.check(Check::at_most(
+            format!(
+                "crossSection: |drag error| at h = {:.3}d (relative)",
+                f.h_over_d
+            ),
+            f.drag_error_relative.abs(),
+            0.05,
+        ));
+    }
+    plot(&dir.join("coupling-models.svg"), &runs, reference.level)
+        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    report
+        .detail("observed_order_crossSection_finest_pair", &orders)
+        .detail(
+            "reference",
+            format!(
+                "foam-cases/cylinder-box-bodyfitted/reference/level-{} (body-fitted, not fbi)",
+                reference.level
+            ),
+        )
+        .detail("reference_drag_per_length", reference.drag)
+        .detail("runs", &runs)
+        .detail("load_average_1min", load_average())
+        .detail("output", dir.display().to_string());
+    report.table(table);
+    std::fs::write(
+        dir.join("coupling-models.json"),
+        report.to_json_line() + "\n",
+    )?;
+    Ok(report)
+}
+
+/// rms u_x error against h/d, log-log, one panel per line, one series per model.
+fn plot(path: &Path, runs: &[ModelRun], level: u32) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let root = SVGBackend::new(path, (1200, 420)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!("cylinder in a box: rms u_x error against body-fitted level {level} vs h/d"),
+        ("sans-serif", 18),
+    )?;
+    let panels = root.split_evenly((1, LINES.len()));
+    let (h_lo, h_hi) = runs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+        (a.min(r.h_over_d), b.max(r.h_over_d))
+    });
+    for (k, (panel, line)) in panels.iter().zip(LINES).enumerate() {
+        let (e_lo, e_hi) = runs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+            (a.min(r.rms[k]), b.max(r.rms[k]))
+        });
+        if !(e_lo.is_finite() && e_lo > 0.0 && h_lo > 0.0) {
+            continue;
+        }
+        let mut chart = ChartBuilder::on(panel)
+            .caption(line.name, ("sans-serif", 15))
+            .margin(10)
+            .x_label_area_size(32)
+            .y_label_area_size(56)
+            .build_cartesian_2d(
+                (h_lo * 0.8..h_hi * 1.25).log_scale(),
+                (e_lo * 0.8..e_hi * 1.25).log_scale(),
+            )?;
+        chart
+            .configure_mesh()
+            .x_desc("h / d")
+            .y_desc("rms |u_x - u_ref|")
+            .draw()?;
+        for (model, colour) in [("line", RED), ("crossSection", BLUE)] {
+            let pts: Vec<(f64, f64)> = runs
+                .iter()
+                .filter(|r| r.model == model)
+                .map(|r| (r.h_over_d, r.rms[k]))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), colour))?
+                .label(model)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
+        }
+        chart.configure_series_labels().border_style(BLACK).draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
