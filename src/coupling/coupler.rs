@@ -437,6 +437,32 @@ impl Coupler {
         out
     }
 
+    /// [`super::section::resolution_warning`] of every coupled beam (a
+    /// polyline's pieces together), from the cells of its Gauss points.
+    pub fn resolution_warnings(&self, bins: &CellBins) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut names: Vec<&str> = self.beams.iter().map(|b| base_name(&b.name)).collect();
+        names.dedup();
+        for name in names {
+            let beams = || self.beams.iter().filter(|b| base_name(&b.name) == name);
+            let radius = beams().map(|b| b.radius).fold(0.0, f64::max);
+            let sizes = beams()
+                .filter_map(|b| b.geometry.as_ref())
+                .flat_map(|g| g.points.iter())
+                .map(|p| {
+                    let e = bins.cell_box(p.cell).extent();
+                    e[0].min(e[1]).min(e[2])
+                });
+            out.extend(super::section::resolution_warning(
+                name,
+                self.params.section.model,
+                radius,
+                sizes,
+            ));
+        }
+        out
+    }
+
     /// Scalar beam DoF values (`state.v`, forces) as vector DoFs.
     pub fn to_vectors(&self, scalar: &[f64]) -> Vec<Vector3<f64>> {
         (0..self.n_vectors)

@@ -146,6 +146,39 @@ impl SectionLines {
     }
 }
 
+/// The set-up warning of a beam coupled by the line model on a mesh finer
+/// than its diameter: the line then holds a tube of about the mesh size at
+/// rest, not the beam, and refining the mesh thins the beam. `cell_sizes`
+/// are the sizes (smallest bounding-box extent) of the cells the beam
+/// couples to; their median is compared with 2 `radius`. None when the
+/// model is crossSection, the radius unknown (0) or the mesh not finer.
+pub fn resolution_warning(
+    beam: &str,
+    model: CouplingModel,
+    radius: f64,
+    cell_sizes: impl IntoIterator<Item = f64>,
+) -> Option<String> {
+    if model != CouplingModel::Line || !(radius > 0.0) {
+        return None;
+    }
+    let mut h: Vec<f64> = cell_sizes.into_iter().filter(|x| x.is_finite()).collect();
+    if h.is_empty() {
+        return None;
+    }
+    h.sort_by(f64::total_cmp);
+    let median = h[h.len() / 2];
+    let d = 2.0 * radius;
+    (median < d).then(|| {
+        format!(
+            "beam '{beam}': the fluid cells around it (h = {} m) are smaller than its diameter {} m: \
+             the line coupling model imposes the beam's velocity on a tube of about the cell size, \
+             not on the beam, so the result depends on the mesh; use `coupling {{ model crossSection; }}`",
+            super::coupler::round_sig(median),
+            super::coupler::round_sig(d)
+        )
+    })
+}
+
 /// The global axis least aligned with the element's chord (its end tangent
 /// when the chord vanishes).
 fn reference_axis(c: &HermiteElement) -> Vector3<f64> {
@@ -266,6 +299,16 @@ mod tests {
                 assert!(off.dot(&c.dr(eta).normalize()).abs() < 2e-4);
             }
         }
+    }
+
+    #[test]
+    fn line_model_on_a_mesh_finer_than_the_beam_warns() {
+        let w = resolution_warning("post", CouplingModel::Line, 0.05, [0.025, 0.03, 0.2])
+            .expect("h = 0.03 < d = 0.1");
+        assert!(w.contains("beam 'post'") && w.contains("crossSection") && w.contains("0.03"), "{w}");
+        assert!(resolution_warning("post", CouplingModel::Line, 0.05, [0.1, 0.2]).is_none());
+        assert!(resolution_warning("post", CouplingModel::CrossSection, 0.05, [0.01]).is_none());
+        assert!(resolution_warning("post", CouplingModel::Line, 0.0, [0.01]).is_none());
     }
 
     #[test]

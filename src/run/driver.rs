@@ -761,6 +761,7 @@ fn setup_warnings(scene: &Scene) -> Vec<String> {
         return w;
     };
     w.extend(crate::coupling::coverage_warnings(&c.coupler.coverage()));
+    w.extend(c.coupler.resolution_warnings(&c.bins));
     let cfg = c.algorithm.config();
     if cfg.accept_unconverged && cfg.algorithm != crate::coupling::config::Algorithm::BeamToFluid {
         w.push(format!(

@@ -691,6 +691,9 @@ pub fn run_openfoam(case: &Path, opts: &OpenFoamOptions) -> Result<OpenFoamSumma
     let params = add_adapter_entry(case, &mut edits, opts)?;
     let out = case.join("fbi/openfoam");
     let mut sidecar = Sidecar::new(case, &control, &out)?;
+    for w in sidecar.setup_warnings() {
+        eprintln!("fbi: warning: {w}");
+    }
     if opts.np > 1 {
         let extent = sidecar.cells().bins().bounds().extent();
         ensure_decomposition(case, &mut edits, opts.np, extent)?;
@@ -827,6 +830,9 @@ pub fn run_sidecar(case: &Path) -> Result<ServeSummary, LaunchError> {
     })?;
     let control = Control::read(case)?;
     let mut sidecar = Sidecar::new(case, &control, &case.join("fbi/openfoam"))?;
+    for w in sidecar.setup_warnings() {
+        eprintln!("fbi: warning: {w}");
+    }
     // No Exchange::prepare: the solver may be connecting already; stale
     // frames of dead runs are skipped by connect.
     std::fs::create_dir_all(&params.dir).map_err(io_err(&params.dir))?;

@@ -219,6 +219,46 @@ impl Sidecar {
         &self.cc
     }
 
+    /// What a run should know before it starts: a beam coupled by the line
+    /// model on cells smaller than its diameter
+    /// ([`crate::coupling::section::resolution_warning`]).
+    pub fn setup_warnings(&self) -> Vec<String> {
+        let Some(scene) = &self.scene else {
+            return Vec::new();
+        };
+        let bins = self.cells.bins();
+        let sys = scene.system();
+        let mut out = Vec::new();
+        for (b, beam) in sys.beams().iter().enumerate() {
+            let name = beam.name.split('[').next().unwrap_or(&beam.name);
+            if b > 0 && sys.beams()[b - 1].name.split('[').next() == Some(name) {
+                continue;
+            }
+            let mine = |e: usize| {
+                sys.beams()
+                    .iter()
+                    .find(|x| x.elements.contains(&e))
+                    .is_some_and(|x| x.name.split('[').next() == Some(name))
+            };
+            let sizes = self
+                .seg
+                .segments
+                .iter()
+                .filter(|s| mine(scene.coupled[self.lines.element[s.beam_element]]))
+                .map(|s| {
+                    let e = bins.cell_box(s.cell).extent();
+                    e[0].min(e[1]).min(e[2])
+                });
+            out.extend(crate::coupling::section::resolution_warning(
+                name,
+                scene.coupling.model,
+                scene.radii[b],
+                sizes,
+            ));
+        }
+        out
+    }
+
     /// The fluid cells the beams are segmented against.
     pub fn cells(&self) -> &FluidCells {
         &self.cells
