@@ -329,6 +329,37 @@ fn obstacle_beam_to_fluid_restarts_and_matches() {
     assert!((rows[19][k] - 1.5).abs() > 1e-3, "tip x {}", rows[19][k]);
 }
 
+/// The same sweeping obstacle with the crossSection coupling model (radius
+/// 0.1, perimeter lines re-segmented every step).
+#[test]
+fn obstacle_cross_section_restarts_and_matches() {
+    let (_tmp, c) = copy_case(&case("obstacle"));
+    set_entries(
+        &c.join("system/caseSize"),
+        &[
+            ("nx", "12"),
+            ("ny", "4"),
+            ("nz", "4"),
+            ("beamElements", "4"),
+        ],
+    );
+    set_entries(&c.join("system/controlDict"), &[("writeInterval", "5")]);
+    set_entries(
+        &c.join("constant/beamProperties"),
+        &[
+            ("axis", "(0 0 1)"),
+            ("omega", "2"),
+            ("radius", "0.1"),
+            ("gaussPoints", "6; model crossSection"),
+        ],
+    );
+    let d = uninterrupted_vs_restarted(&c, 0.01, 0.02);
+    assert!(d.max() <= TOL, "{d:?}");
+    let (h, rows) = monitor(&c);
+    let k = h.iter().position(|n| n == "segments").unwrap();
+    assert!(rows[19][k] >= 8.0 * 4.0, "perimeter lines segmented: {}", rows[19][k]);
+}
+
 /// The fibre: fluidToBeam with Aitken's relaxation (the force of the last
 /// step carries over).
 #[test]

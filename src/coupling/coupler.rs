@@ -853,6 +853,76 @@ mod tests {
         assert!((reference.k_ff.sum() - fast.k_ff.sum()).abs() < 1e-14);
     }
 
+    fn coupled_length(sys: &BeamSystem, mesh: &HexMesh, section: SectionParams, r: f64) -> f64 {
+        let bins = CellBins::new(mesh).unwrap();
+        let params = CouplerParams {
+            section,
+            ..Default::default()
+        };
+        let mut c = Coupler::new(sys, &[], 10.0, params)
+            .unwrap()
+            .with_radii(&[r])
+            .unwrap();
+        let s = c.update(mesh, &bins, sys, sys.state()).unwrap();
+        assert!((s.coupled_length - c.matrices().k_ff.sum()).abs() < 1e-12);
+        c.matrices().k_ff.sum()
+    }
+
+    /// eps keeps its meaning: per unit length the cross-section points weigh
+    /// what the line model's do (K_FF sums to the coupled length in both),
+    /// on a straight rod and on a curved one, with and without a centre
+    /// share.
+    #[test]
+    fn cross_section_weights_sum_to_the_line_models_per_length() {
+        use crate::coupling::section::CouplingModel;
+        let mesh = HexMesh::structured_box([8, 8, 8], [0.0; 3], [1.0; 3]);
+        let (nodes, _, _) = crate::beam::cases::arc_nodes(
+            [0.5, 0.2, 0.5],
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            0.3,
+            std::f64::consts::FRAC_PI_2,
+            4,
+        );
+        let arc = BeamSystem::new(
+            &[BeamSpec {
+                name: "arc".into(),
+                element: ElementType::TorsionFree,
+                props: props(1e4, 1.0, 1.0),
+                nodes,
+                triads: None,
+            }],
+            &[],
+        )
+        .unwrap();
+        for sys in [rod([0.1, 0.3, 0.35], [0.9, 0.6, 0.4], 3), arc] {
+            let line = coupled_length(&sys, &mesh, SectionParams::default(), 0.0);
+            for (points, centre_weight) in [(8, 0.0), (5, 0.3)] {
+                let xs = SectionParams {
+                    model: CouplingModel::CrossSection,
+                    points,
+                    centre_weight,
+                };
+                let l = coupled_length(&sys, &mesh, xs, 0.04);
+                assert!((l - line).abs() < 1e-9 * line, "{l} vs {line}");
+            }
+        }
+        // Radius 0 with crossSection is an error naming the beam.
+        let sys = rod([0.1, 0.3, 0.35], [0.9, 0.6, 0.4], 3);
+        let xs = CouplerParams {
+            section: SectionParams {
+                model: CouplingModel::CrossSection,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let e = Coupler::new(&sys, &[], 1.0, xs)
+            .unwrap()
+            .with_radii(&[0.0])
+            .unwrap_err();
+        assert!(e.to_string().contains("beam 'rod'"), "{e}");
+    }
+
     #[test]
     fn matching_velocities_give_no_constraint_and_no_force() {
         let mesh = HexMesh::structured_box([3, 3, 3], [0.0; 3], [1.0; 3]);
