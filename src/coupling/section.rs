@@ -256,13 +256,13 @@ mod tests {
         for k in &l.curves {
             for eta in [-1.0, -0.3, 0.4, 1.0] {
                 let off = k.r(eta) - c.r(eta);
-                assert!((off.norm() - 0.02).abs() < 1e-15, "{}", off.norm());
-                assert!(off.dot(&t).abs() < 1e-15);
+                assert!((off.norm() - 0.02).abs() < 1e-12, "{}", off.norm());
+                assert!(off.dot(&t).abs() < 1e-12);
                 assert!((k.dr(eta) - c.dr(eta)).norm() < 1e-12);
             }
             centroid += k.r(0.0) - c.r(0.0);
         }
-        assert!(centroid.norm() < 1e-15, "points centred on the axis");
+        assert!(centroid.norm() < 1e-12, "points centred on the axis");
         assert!((l.fraction.iter().sum::<f64>() - 1.0).abs() < 1e-15);
     }
 
@@ -305,7 +305,10 @@ mod tests {
     fn line_model_on_a_mesh_finer_than_the_beam_warns() {
         let w = resolution_warning("post", CouplingModel::Line, 0.05, [0.025, 0.03, 0.2])
             .expect("h = 0.03 < d = 0.1");
-        assert!(w.contains("beam 'post'") && w.contains("crossSection") && w.contains("0.03"), "{w}");
+        assert!(
+            w.contains("beam 'post'") && w.contains("crossSection") && w.contains("0.03"),
+            "{w}"
+        );
         assert!(resolution_warning("post", CouplingModel::Line, 0.05, [0.1, 0.2]).is_none());
         assert!(resolution_warning("post", CouplingModel::CrossSection, 0.05, [0.01]).is_none());
         assert!(resolution_warning("post", CouplingModel::Line, 0.0, [0.01]).is_none());

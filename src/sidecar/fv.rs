@@ -272,6 +272,42 @@ mod tests {
         ]
     }
 
+    /// The crossSection model's per-cell terms: the perimeter lines reach
+    /// the neighbouring cells, the total length and b = v L stay the line
+    /// model's.
+    #[test]
+    fn cross_section_lines_spread_the_same_length_over_more_cells() {
+        use crate::coupling::{CouplingModel, SectionParams};
+        let mesh = HexMesh::structured_box([4, 4, 4], [0.0; 3], [1.0; 3]);
+        let bins = CellBins::new(&mesh).unwrap();
+        let curves = straight([0.625, 0.0, 0.625], [0.625, 0.5, 0.625], 3);
+        let v = uniform([1.0, 0.0, 0.0], 3);
+        let rule = GaussRule::legendre(6);
+        let line = cell_coupling(
+            &segment_beams(&mesh, &bins, &curves).unwrap(),
+            &SectionLines::line(&curves),
+            &curves,
+            &v,
+            &rule,
+        )
+        .unwrap();
+        let params = SectionParams {
+            model: CouplingModel::CrossSection,
+            points: 8,
+            centre_weight: 0.0,
+        };
+        let lines = SectionLines::new(&curves, |_| 0.2, &params);
+        let seg = segment_beams(&mesh, &bins, &lines.curves).unwrap();
+        let xs = cell_coupling(&seg, &lines, &curves, &v, &rule).unwrap();
+        assert_eq!(line.cells.len(), 2);
+        assert!(xs.cells.len() > 2 * line.cells.len(), "{:?}", xs.cells);
+        assert!((xs.total_length() - 0.5).abs() < 1e-14);
+        assert!((line.total_length() - 0.5).abs() < 1e-14);
+        for (l, b) in xs.length.iter().zip(&xs.b) {
+            assert!((b[0] - l).abs() < 1e-15 && b[1] == 0.0);
+        }
+    }
+
     /// A beam along a mesh edge shared by 4 cells gives each of them a
     /// quarter of its length, whatever round-off says.
     #[test]
