@@ -867,10 +867,16 @@ fn shrink(case: &str, dir: &Path) {
             "endTime         1;",
             "endTime         0.03;",
         ),
+        "cylinder-box" => (
+            "nx 24;  ny 12;",
+            "nx 6;  ny 3;",
+            "endTime         1;",
+            "endTime         1;",
+        ),
         other => panic!("no shrink rule for {other}"),
     };
-    // The obstacle's resolution lives in system/caseSize.
-    let mesh_file = if case == "obstacle" {
+    // The obstacle's and the cylinder box's resolution lives in system/caseSize.
+    let mesh_file = if case == "obstacle" || case == "cylinder-box" {
         "system/caseSize"
     } else {
         "system/blockMeshDict"
@@ -1008,6 +1014,11 @@ fn bad_obstacle_inputs_are_located_errors() {
 }
 
 #[test]
+fn bad_cylinder_box_inputs_are_located_errors() {
+    run_table("cylinder-box");
+}
+
+#[test]
 fn bad_fiber_inputs_are_located_errors() {
     run_table("fiber");
 }
@@ -1015,7 +1026,7 @@ fn bad_fiber_inputs_are_located_errors() {
 /// The shrunk, unbroken cases run: the table's failures come from the break.
 #[test]
 fn unbroken_shrunk_cases_run() {
-    for case in ["channel", "obstacle", "fiber"] {
+    for case in ["channel", "obstacle", "fiber", "cylinder-box"] {
         let (_tmp, dir) = common::copy_case(&base(case));
         shrink(case, &dir);
         let (ok, stderr) = run(&dir, Duration::from_secs(120)).expect("finishes");

@@ -2,8 +2,8 @@
 //! diameter d = 0.1 in a box, steady, Re = 2), run by the `fbi` binary:
 //!
 //! - with `model line` the beam's radius does not enter: radius 0.05 and
-//!   0.04 give bit-identical velocities; with `crossSection` they differ
-//!   and the thicker cylinder has the larger drag;
+//!   0.04 give bit-identical velocities; with `crossSection` (at h = d/4)
+//!   they differ and the thicker cylinder has the larger drag;
 //! - from h = 2d to h = d/4 the crossSection errors against the stored
 //!   body-fitted solution (`foam-cases/cylinder-box-bodyfitted`) fall on
 //!   every line, its drag comes within 5 % of the body-fitted drag, while
@@ -109,7 +109,7 @@ fn the_radius_changes_the_flow_with_cross_section_and_not_with_line() {
         for radius in ["0.05", "0.04"] {
             let c = box_case(
                 tmp.path(),
-                24,
+                48,
                 &[
                     (
                         "model       crossSection;",
