@@ -23,6 +23,15 @@
 //! (search, segmentation, integration: `t_search + t_segment +
 //! t_integrate` of monitor.csv) is reported per run.
 //!
+//! The OpenFOAM path (`fbi run CASE --fluid openfoam`: pimpleFoam + the
+//! fvOption + the beam sidecar, same lines of integration, per-cell terms)
+//! runs the same case in time (Euler, dt = 0.01, to t = 3, where the
+//! steady state is reached), sampled by a `sets` function object at the
+//! reference's points; drag from the sidecar's `force_x`. Skipped when
+//! OpenFOAM is not installed, or with `FBI_BENCH_CM_PATHS=native`. The
+//! difference between the two paths is reported per mesh (rms over the
+//! reference points).
+//!
 //! Checks: with crossSection the rms error on every line decreases from
 //! each mesh to the next; the observed order between the two finest
 //! meshes is reported; the drag at the finest mesh is within 5 % of the
@@ -39,6 +48,7 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use super::obstacle_front::read_xy;
+use super::openfoam::openfoam_unavailable;
 use super::process::run_child;
 use crate::bench::{bench_dir, load_average};
 use crate::compare::native_velocity_at;
@@ -145,6 +155,8 @@ pub fn read_reference(level: Option<u32>) -> anyhow::Result<Reference> {
 /// One run: a model on a mesh.
 #[derive(Clone, Debug, Serialize)]
 pub struct ModelRun {
+    /// `native` or `openfoam`.
+    pub path: String,
     pub model: String,
     pub nx: usize,
     pub h: f64,
@@ -159,10 +171,21 @@ pub struct ModelRun {
     pub t_coupling_geometry: f64,
     pub t_fluid: f64,
     pub wall_seconds: f64,
+    /// u_x at the reference points, line after line (NaN: not sampled).
+    #[serde(skip)]
+    pub u: Vec<f64>,
 }
 
 /// The last row of a monitor.csv as (column, value) lookups.
 fn last_monitor_row(path: &Path) -> anyhow::Result<impl Fn(&str) -> anyhow::Result<f64>> {
+    monitor_row(path, 1)
+}
+
+/// The `from_end`-th row from the end (1: the last) of a monitor.csv.
+fn monitor_row(
+    path: &Path,
+    from_end: usize,
+) -> anyhow::Result<impl Fn(&str) -> anyhow::Result<f64>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
@@ -172,9 +195,12 @@ fn last_monitor_row(path: &Path) -> anyhow::Result<impl Fn(&str) -> anyhow::Resu
         .split(',')
         .map(str::to_string)
         .collect();
-    let row: Vec<f64> = lines
-        .last()
-        .context("monitor without rows")?
+    let rows: Vec<&str> = lines.collect();
+    let row: Vec<f64> = rows
+        .len()
+        .checked_sub(from_end)
+        .map(|k| rows[k])
+        .context("monitor without enough rows")?
         .split(',')
         .map(|v| v.parse().unwrap_or(f64::NAN))
         .collect();
@@ -188,22 +214,137 @@ fn last_monitor_row(path: &Path) -> anyhow::Result<impl Fn(&str) -> anyhow::Resu
     })
 }
 
-/// Runs `model` at `nx` cells along x on a copy of the case.
+/// The `sets` function object sampling [`LINES`] at the reference's points.
+fn sampling_functions() -> String {
+    let mut sets = String::new();
+    for l in &LINES {
+        let (mut a, mut b) = (Vector3::from(l.at), Vector3::from(l.at));
+        a[l.axis] = 0.0;
+        b[l.axis] = if l.axis == 0 { 1.2 } else { 0.6 };
+        sets.push_str(&format!(
+            "            {} {{ type uniform; axis {}; start ({} {} {}); end ({} {} {}); nPoints {}; }}\n",
+            l.name,
+            ["x", "y", "z"][l.axis],
+            a.x,
+            a.y,
+            a.z,
+            b.x,
+            b.y,
+            b.z,
+            if l.axis == 0 { 241 } else { 121 }
+        ));
+    }
+    format!(
+        "\nfunctions\n{{\n    lines\n    {{\n        type sets;\n        libs (\"libsampling.so\");\n        \
+         writeControl writeTime;\n        interpolationScheme cellPoint;\n        setFormat raw;\n        \
+         fields (U);\n        sets\n        (\n{sets}        );\n    }}\n}}\n"
+    )
+}
+
+/// Per reference line, the run's u_x at the reference's points (None:
+/// not sampled).
+fn run_velocities(
+    path: &str,
+    case: &Path,
+    reference: &Reference,
+) -> anyhow::Result<Vec<Vec<Option<f64>>>> {
+    if path == "native" {
+        let points: Vec<Vector3<f64>> = reference
+            .lines
+            .iter()
+            .zip(&LINES)
+            .flat_map(|(r, l)| r.iter().map(|&(s, _)| l.point(s)))
+            .collect();
+        let (_, u) = native_velocity_at(case, &points)?;
+        let mut at = u.into_iter();
+        return Ok(reference
+            .lines
+            .iter()
+            .map(|r| at.by_ref().take(r.len()).map(|u| u.map(|u| u[0])).collect())
+            .collect());
+    }
+    let dir = case.join("postProcessing/lines");
+    let last = std::fs::read_dir(&dir)
+        .with_context(|| format!("no sampled lines in {}", dir.display()))?
+        .flatten()
+        .filter_map(|e| Some((e.file_name().to_str()?.parse::<f64>().ok()?, e.path())))
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .with_context(|| format!("{}: no time directory", dir.display()))?
+        .1;
+    let key = |s: f64| format!("{s:.6}");
+    LINES
+        .iter()
+        .zip(&reference.lines)
+        .map(|(l, r)| {
+            let got: std::collections::HashMap<String, f64> =
+                read_xy(&last.join(format!("{}_U.xy", l.name)))?
+                    .into_iter()
+                    .map(|(s, u)| (key(s), u))
+                    .collect();
+            Ok(r.iter().map(|&(s, _)| got.get(&key(s)).copied()).collect())
+        })
+        .collect()
+}
+
+/// Runs `model` at `nx` cells along x on a copy of the case, native path.
 pub fn run_model(
     fbi: &Path,
     model: &str,
     nx: usize,
     reference: &Reference,
 ) -> anyhow::Result<ModelRun> {
+    run_model_on("native", fbi, model, nx, reference)
+}
+
+/// [`run_model`] on `path`: `native` (steady) or `openfoam` (in time to
+/// t = 3, see the module doc).
+pub fn run_model_on(
+    path: &str,
+    fbi: &Path,
+    model: &str,
+    nx: usize,
+    reference: &Reference,
+) -> anyhow::Result<ModelRun> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/cylinder-box");
+    let model_edit = format!("model       {model};");
+    let mut edits: Vec<(&str, &str, &str)> = vec![(
+        "constant/beamProperties",
+        "model       crossSection;",
+        &model_edit,
+    )];
+    if path == "openfoam" {
+        edits.extend([
+            (
+                "system/fvSchemes",
+                "default         steadyState;",
+                "default         Euler;",
+            ),
+            (
+                "system/controlDict",
+                "endTime         1;",
+                "endTime         3;",
+            ),
+            (
+                "system/controlDict",
+                "deltaT          1;",
+                "deltaT          0.01;",
+            ),
+            (
+                "system/controlDict",
+                "writeInterval   1;",
+                "writeInterval   300;",
+            ),
+            (
+                "constant/beamProperties",
+                "analysis    { type dynamic; dt 1; endTime 1; }",
+                "analysis    { type dynamic; dt 0.01; endTime 3; }",
+            ),
+        ]);
+    }
     let case = edited_copy(
         &src,
-        &format!("coupling-models-{model}-{nx}"),
-        &[(
-            "constant/beamProperties",
-            "model       crossSection;",
-            &format!("model       {model};"),
-        )],
+        &format!("coupling-models-{path}-{model}-{nx}"),
+        &edits,
     )?;
     let size = case.join("system/caseSize");
     let text = std::fs::read_to_string(&size)?;
@@ -214,6 +355,13 @@ pub fn run_model(
     )?;
     let mut c = Command::new(fbi);
     c.arg("run").arg(&case);
+    if path == "openfoam" {
+        let cd = case.join("system/controlDict");
+        let mut t = std::fs::read_to_string(&cd)?;
+        t.push_str(&sampling_functions());
+        std::fs::write(&cd, t)?;
+        c.args(["--fluid", "openfoam"]);
+    }
     let child = run_child(&mut c, &case.join("log.fbi"))?;
     anyhow::ensure!(
         child.exit_code == Some(0),
@@ -221,20 +369,13 @@ pub fn run_model(
         case.display(),
         case.join("log.err").display()
     );
-    let points: Vec<Vector3<f64>> = reference
-        .lines
-        .iter()
-        .zip(&LINES)
-        .flat_map(|(r, l)| r.iter().map(|&(s, _)| l.point(s)))
-        .collect();
-    let (_, u) = native_velocity_at(&case, &points)?;
-    let mut at = u.into_iter();
+    let u = run_velocities(path, &case, reference)?;
     let (mut rms, mut max) = (Vec::new(), Vec::new());
-    for r in &reference.lines {
+    for (r, u) in reference.lines.iter().zip(&u) {
         let (mut s2, mut m, mut n) = (0.0, 0.0f64, 0usize);
-        for (&(_, uref), u) in r.iter().zip(at.by_ref().take(r.len())) {
-            let u = u.context("a reference point outside the mesh")?;
-            let e = (u[0] - uref).abs();
+        for (&(_, uref), u) in r.iter().zip(u) {
+            let u = u.context("a reference point not sampled")?;
+            let e = (u - uref).abs();
             s2 += e * e;
             m = m.max(e);
             n += 1;
@@ -242,9 +383,30 @@ pub fn run_model(
         rms.push((s2 / n.max(1) as f64).sqrt());
         max.push(m);
     }
-    let col = last_monitor_row(&case.join("fbi/native/monitor.csv"))?;
-    let drag = col("penalty_force_total")? / col("coupled_length")?;
+    let (drag, segments, t_geometry, t_fluid) = if path == "native" {
+        let col = last_monitor_row(&case.join("fbi/native/monitor.csv"))?;
+        (
+            col("penalty_force_total")? / col("coupled_length")?,
+            col("segments")?,
+            col("t_search")? + col("t_segment")? + col("t_integrate")?,
+            col("t_fluid")?,
+        )
+    } else {
+        // The last row (the final time) has no fluid values: the one before.
+        let col = monitor_row(&case.join("fbi/openfoam/monitor.csv"), 2)?;
+        (
+            col("force_x")? / col("coupled_length")?,
+            col("segments")?,
+            col("t_geometry")?,
+            f64::NAN,
+        )
+    };
     let run = ModelRun {
+        path: path.to_string(),
+        u: u.into_iter()
+            .flatten()
+            .map(|x| x.unwrap_or(f64::NAN))
+            .collect(),
         model: model.to_string(),
         nx,
         h: 1.2 / nx as f64,
@@ -253,9 +415,9 @@ pub fn run_model(
         max,
         drag,
         drag_error_relative: (drag - reference.drag) / reference.drag,
-        segments: col("segments")?,
-        t_coupling_geometry: col("t_search")? + col("t_segment")? + col("t_integrate")?,
-        t_fluid: col("t_fluid")?,
+        segments,
+        t_coupling_geometry: t_geometry,
+        t_fluid,
         wall_seconds: child.wall_seconds,
     };
     let _ = std::fs::remove_dir_all(&case);
@@ -286,31 +448,64 @@ pub fn coupling_models() -> anyhow::Result<Report> {
     let fbi = std::env::current_exe().context("the fbi binary")?;
     let dir = bench_dir("coupling-models");
     std::fs::create_dir_all(&dir)?;
+    let mut paths = match std::env::var("FBI_BENCH_CM_PATHS") {
+        Ok(p) => p.split(',').map(|x| x.trim().to_string()).collect(),
+        Err(_) => vec!["native".to_string(), "openfoam".to_string()],
+    };
+    let missing = openfoam_unavailable();
+    if let Some(why) = &missing {
+        eprintln!("coupling-models: OpenFOAM path not run: {why}");
+        paths.retain(|p| p != "openfoam");
+    }
     let mut runs = Vec::new();
-    for model in ["line", "crossSection"] {
-        for &nx in &sizes {
-            eprintln!(
-                "coupling-models: {model}, h = {:.3}d ...",
-                1.2 / nx as f64 / DIAMETER
-            );
-            let r = run_model(&fbi, model, nx, &reference)?;
-            eprintln!(
-                "    rms u_x error {}, drag {:.4} ({:+.1} %), {:.1} s",
-                r.rms
-                    .iter()
-                    .map(|e| format!("{e:.3e}"))
-                    .collect::<Vec<_>>()
-                    .join(" / "),
-                r.drag,
-                100.0 * r.drag_error_relative,
-                r.wall_seconds
-            );
-            runs.push(r);
+    for path in &paths {
+        anyhow::ensure!(
+            path == "native" || path == "openfoam",
+            "FBI_BENCH_CM_PATHS: unknown path '{path}' (native, openfoam)"
+        );
+        for model in ["line", "crossSection"] {
+            for &nx in &sizes {
+                eprintln!(
+                    "coupling-models: {path}, {model}, h = {:.3}d ...",
+                    1.2 / nx as f64 / DIAMETER
+                );
+                let r = run_model_on(path, &fbi, model, nx, &reference)?;
+                eprintln!(
+                    "    rms u_x error {}, drag {:.4} ({:+.1} %), {:.1} s",
+                    r.rms
+                        .iter()
+                        .map(|e| format!("{e:.3e}"))
+                        .collect::<Vec<_>>()
+                        .join(" / "),
+                    r.drag,
+                    100.0 * r.drag_error_relative,
+                    r.wall_seconds
+                );
+                runs.push(r);
+            }
+        }
+    }
+    // Native against OpenFOAM, per model and mesh: rms over all reference points.
+    let mut between = Vec::new();
+    for a in runs.iter().filter(|r| r.path == "native") {
+        if let Some(b) = runs
+            .iter()
+            .find(|b| b.path == "openfoam" && b.model == a.model && b.nx == a.nx)
+        {
+            let d: Vec<f64> =
+                a.u.iter()
+                    .zip(&b.u)
+                    .map(|(x, y)| x - y)
+                    .filter(|d| d.is_finite())
+                    .collect();
+            let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt();
+            between.push((a.model.clone(), a.h_over_d, rms));
         }
     }
     let mut table = Table::new(
         "coupling-models",
         &[
+            "path",
             "model",
             "h/d",
             "rms x0.6",
@@ -327,6 +522,7 @@ pub fn coupling_models() -> anyhow::Result<Report> {
     );
     for r in &runs {
         table.push(vec![
+            r.path.as_str().into(),
             r.model.as_str().into(),
             r.h_over_d.into(),
             r.rms[0].into(),
@@ -347,7 +543,10 @@ pub fn coupling_models() -> anyhow::Result<Report> {
     ));
     table.write_csv(&dir.join("coupling-models.csv"))?;
     let mut report = Report::new("coupling-models");
-    let xs: Vec<&ModelRun> = runs.iter().filter(|r| r.model == "crossSection").collect();
+    let xs: Vec<&ModelRun> = runs
+        .iter()
+        .filter(|r| r.model == "crossSection" && r.path == "native")
+        .collect();
     let mut orders = Vec::new();
     for (k, line) in LINES.iter().enumerate() {
         let worst_ratio =
@@ -378,7 +577,13 @@ pub fn coupling_models() -> anyhow::Result<Report> {
     }
     plot(&dir.join("coupling-models.svg"), &runs, reference.level)
         .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    for (model, h, d) in &between {
+        table.note(format!(
+            "native vs OpenFOAM, {model}, h/d = {h}: rms u_x difference {d:.4}"
+        ));
+    }
     report
+        .detail("native_vs_openfoam_rms", &between)
         .detail("observed_order_crossSection_finest_pair", &orders)
         .detail(
             "reference",
@@ -433,15 +638,24 @@ fn plot(path: &Path, runs: &[ModelRun], level: u32) -> Result<(), Box<dyn std::e
             .x_desc("h / d")
             .y_desc("rms |u_x - u_ref|")
             .draw()?;
-        for (model, colour) in [("line", RED), ("crossSection", BLUE)] {
+        let series = [
+            ("native", "line", RED),
+            ("native", "crossSection", BLUE),
+            ("openfoam", "line", MAGENTA),
+            ("openfoam", "crossSection", CYAN),
+        ];
+        for (path, model, colour) in series {
             let pts: Vec<(f64, f64)> = runs
                 .iter()
-                .filter(|r| r.model == model)
+                .filter(|r| r.model == model && r.path == path)
                 .map(|r| (r.h_over_d, r.rms[k]))
                 .collect();
+            if pts.is_empty() {
+                continue;
+            }
             chart
                 .draw_series(LineSeries::new(pts.clone(), colour))?
-                .label(model)
+                .label(format!("{path} {model}"))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
         }
