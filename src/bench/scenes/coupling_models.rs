@@ -32,6 +32,10 @@
 //! difference between the two paths is reported per mesh (rms over the
 //! reference points).
 //!
+//! The cost per step of the geometry (search, segmentation, integration)
+//! of each model: the default obstacle turned about z (re-searched every
+//! step), 20 steps, from its profile.json, beside the fluid's.
+//!
 //! Checks: with crossSection the rms error on every line decreases from
 //! each mesh to the next; the observed order between the two finest
 //! meshes is reported; the drag at the finest mesh is within 5 % of the
@@ -441,6 +445,56 @@ fn sizes_from_env() -> anyhow::Result<Vec<usize>> {
     }
 }
 
+/// The coupling geometry's cost per step of `model` (search +
+/// segmentation + integration, s) on the default obstacle turned about z
+/// (omega = 2: re-searched every step), 20 steps, from profile.json.
+pub fn sweeping_geometry_cost(fbi: &Path, model: &str) -> anyhow::Result<(f64, f64)> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("foam-cases/obstacle");
+    let bp = "constant/beamProperties";
+    let case = edited_copy(
+        &src,
+        &format!("coupling-models-sweep-{model}"),
+        &[
+            (
+                bp,
+                "gaussPoints 6;",
+                &format!("gaussPoints 6; model {model};"),
+            ),
+            (bp, "axis (0 1 0); omega 0;", "axis (0 0 1); omega 2;"),
+            (
+                "system/controlDict",
+                "endTime         0.5;",
+                "endTime         0.02;",
+            ),
+        ],
+    )?;
+    let mut c = Command::new(fbi);
+    c.arg("run").arg(&case);
+    let child = run_child(&mut c, &case.join("log.fbi"))?;
+    anyhow::ensure!(
+        child.exit_code == Some(0),
+        "{}: fbi run failed",
+        case.display()
+    );
+    let p: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
+        case.join("fbi/native/profile.json"),
+    )?)?;
+    let c = &p["coupling"];
+    let f = |k: &str| {
+        c[k].as_f64()
+            .with_context(|| format!("profile.json: no coupling.{k}"))
+    };
+    let steps = f("steps")?;
+    let geometry =
+        (f("search_seconds")? + f("segmentation_seconds")? + f("integration_seconds")?) / steps;
+    let fluid = p["fluid"]["seconds"]
+        .as_f64()
+        .context("profile.json: no fluid.seconds")?
+        / steps;
+    let _ = std::fs::remove_dir_all(&case);
+    Ok((geometry, fluid))
+}
+
 /// `fbi bench coupling-models`.
 pub fn coupling_models() -> anyhow::Result<Report> {
     let reference = read_reference(None)?;
@@ -577,13 +631,25 @@ pub fn coupling_models() -> anyhow::Result<Report> {
     }
     plot(&dir.join("coupling-models.svg"), &runs, reference.level)
         .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    let mut sweep = Vec::new();
+    for model in ["line", "crossSection"] {
+        let (g, f) = sweeping_geometry_cost(&fbi, model)?;
+        table.note(format!(
+            "sweeping obstacle (24x8x8, omega 2, 20 steps), {model}: geometry {g:.3e} s/step, fluid {f:.3e} s/step"
+        ));
+        sweep.push((model, g, f));
+    }
     for (model, h, d) in &between {
         table.note(format!(
-            "native vs OpenFOAM, {model}, h/d = {h}: rms u_x difference {d:.4}"
+            "native vs OpenFOAM, {model}, h/d = {h:.3}: rms u_x difference {d:.4}"
         ));
     }
     report
         .detail("native_vs_openfoam_rms", &between)
+        .detail(
+            "sweeping_obstacle_geometry_and_fluid_seconds_per_step",
+            &sweep,
+        )
         .detail("observed_order_crossSection_finest_pair", &orders)
         .detail(
             "reference",
