@@ -70,6 +70,15 @@ fn extreme_penalty() {
 }
 
 #[test]
+fn cross_section_model_under_extreme_penalty_and_time_step() {
+    let o = run(Base::ObstacleCrossSection, Axis::Penalty, 1e4, 20);
+    assert!(o.finished() && o.max_u > 0.0 && o.max_u < 10.0, "{}: {:?} max|u| = {}", o.label, o.status, o.max_u);
+    run(Base::ObstacleCrossSection, Axis::Penalty, 1e12, 20);
+    run(Base::ObstacleCrossSection, Axis::Penalty, 1e0, 20);
+    run(Base::ObstacleCrossSection, Axis::DeltaT, 1e-1, 10);
+}
+
+#[test]
 fn extreme_time_steps() {
     run(Base::Obstacle, Axis::DeltaT, 1e-1, 10);
     run(Base::Fiber, Axis::DeltaT, 1e-1, 10);

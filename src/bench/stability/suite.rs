@@ -4,6 +4,7 @@
 //! |---|---|---|---|
 //! | penalty | obstacle (beamToFluid), fiber (fluidToBeam) | eps 1e0 .. 1e12 | conditioning of the fluid matrix; stiffness of the beam's fixed point |
 //! | time step | obstacle, fiber, flexible obstacle | 1e-4 .. 1e-1 (three decades) | theta scheme, Newton, generalized-alpha |
+//! | crossSection | obstacle with radius 0.1, `model crossSection` | eps 1e0 .. 1e12, dt 1e-4 .. 1e-1 | the perimeter lines' penalty |
 //! | viscosity | obstacle | nu 1e-1 .. 1e-6 (cell Peclet 1.25 .. 1.25e5) | SUPG/PSPG in convection-dominated flow |
 //! | stiffness | flexible obstacle | E 1e3 .. 1e13 | beam Newton from very soft to near-rigid |
 //! | fibre density | fiber | rho 1e-3 .. 1e3 | the fixed point for light and heavy fibres |
@@ -66,6 +67,8 @@ pub fn suite() -> Vec<Sweep> {
         s(Fiber, DeltaT, decades(-4, -1, 1), 40),
         s(FlexibleObstacle, DeltaT, decades(-4, -1, 1), 40),
         s(Obstacle, Viscosity, decades(-6, -1, 1), 100),
+        s(ObstacleCrossSection, Penalty, decades(0, 12, 2), 100),
+        s(ObstacleCrossSection, DeltaT, decades(-4, -1, 1), 40),
         s(FlexibleObstacle, Stiffness, decades(3, 13, 2), 100),
         s(Fiber, BeamDensity, decades(-3, 3, 1), 20),
         // Forced failures: the failure path itself must work.

@@ -30,6 +30,9 @@ pub enum Base {
     /// The same beam free to bend in the flow: fluidToBeam, dynamic,
     /// penalty 1e2 (the fluid does not feel the beam).
     FlexibleObstacle,
+    /// The rigid obstacle with radius 0.1 coupled by the crossSection model
+    /// (8 perimeter lines; beamToFluid).
+    ObstacleCrossSection,
     /// `foam-cases/fiber` at 24x1x1 cells: a free fibre carried by the
     /// pseudo-1D flow (fluidToBeam, dynamic, penalty 1e2).
     Fiber,
@@ -38,7 +41,7 @@ pub enum Base {
 impl Base {
     fn source(self) -> &'static str {
         match self {
-            Base::Obstacle | Base::FlexibleObstacle => "obstacle",
+            Base::Obstacle | Base::FlexibleObstacle | Base::ObstacleCrossSection => "obstacle",
             Base::Fiber => "fiber",
         }
     }
@@ -46,7 +49,7 @@ impl Base {
     /// deltaT of the shipped case (and of the beams' dynamic analysis).
     pub fn delta_t(self) -> f64 {
         match self {
-            Base::Obstacle | Base::FlexibleObstacle => 1e-3,
+            Base::Obstacle | Base::FlexibleObstacle | Base::ObstacleCrossSection => 1e-3,
             Base::Fiber => 1e-2,
         }
     }
@@ -54,7 +57,7 @@ impl Base {
     /// Cell size along the flow of the shrunk mesh (for the cell Peclet number).
     pub fn h(self) -> f64 {
         match self {
-            Base::Obstacle | Base::FlexibleObstacle => 0.25,
+            Base::Obstacle | Base::FlexibleObstacle | Base::ObstacleCrossSection => 0.25,
             Base::Fiber => 0.125,
         }
     }
@@ -64,7 +67,7 @@ impl Base {
     fn edits(self) -> Vec<Edit> {
         let mut e = vec![];
         match self {
-            Base::Obstacle | Base::FlexibleObstacle => {
+            Base::Obstacle | Base::FlexibleObstacle | Base::ObstacleCrossSection => {
                 e.push(Edit::new(
                     "system/caseSize",
                     "nx 24;  ny 8;  nz 8;",
@@ -83,6 +86,14 @@ impl Base {
                     "writeInterval   1000000;",
                 ));
             }
+        }
+        if self == Base::ObstacleCrossSection {
+            e.push(Edit::new(
+                "constant/beamProperties",
+                "gaussPoints 6;",
+                "gaussPoints 6;\n    model       crossSection;",
+            ));
+            e.push(Edit::new("constant/beamProperties", "radius 0.01;", "radius 0.1;"));
         }
         if self == Base::FlexibleObstacle {
             // The shipped obstacle is held by a rigid motion; clamp it
@@ -116,18 +127,22 @@ impl Base {
         use Axis::*;
         use Base::*;
         Some(match (self, axis) {
-            (Obstacle, Penalty) => ("constant/beamProperties", "penalty     1e4;"),
+            (Obstacle | ObstacleCrossSection, Penalty) => {
+                ("constant/beamProperties", "penalty     1e4;")
+            }
             (FlexibleObstacle, Penalty) => ("constant/beamProperties", "penalty     1e2;"),
             (Fiber, Penalty) => ("constant/beamProperties", "penalty         100;"),
-            (Obstacle | FlexibleObstacle, DeltaT) => {
+            (Obstacle | FlexibleObstacle | ObstacleCrossSection, DeltaT) => {
                 ("system/controlDict", "deltaT          0.001;")
             }
             (Fiber, DeltaT) => ("system/controlDict", "deltaT          0.01;"),
-            (Obstacle | FlexibleObstacle, Viscosity) => {
+            (Obstacle | FlexibleObstacle | ObstacleCrossSection, Viscosity) => {
                 ("constant/transportProperties", "nu              0.004;")
             }
             (Fiber, Viscosity) => ("constant/transportProperties", "nu              0.004;"),
-            (Obstacle | FlexibleObstacle, Stiffness) => ("constant/beamProperties", "E 1e9;"),
+            (Obstacle | FlexibleObstacle | ObstacleCrossSection, Stiffness) => {
+                ("constant/beamProperties", "E 1e9;")
+            }
             (Fiber, Stiffness) => ("constant/beamProperties", "E 1e3;"),
             (_, BeamDensity) => ("constant/beamProperties", "rho 1;"),
             (_, BeamNewtonLimit) => return None,
@@ -232,7 +247,7 @@ impl Variant {
             let dt = match base {
                 Base::Fiber => "dt 0.01;",
                 Base::FlexibleObstacle => "dt 1e-3;",
-                Base::Obstacle => "dt 0.001;",
+                Base::Obstacle | Base::ObstacleCrossSection => "dt 0.001;",
             };
             edits.push(Edit::new(
                 "constant/beamProperties",
