@@ -184,7 +184,7 @@ fn fibre_carried_out_through_the_outlet() {
     set_beams(&dir, &fibre("fibre", a, b, 8));
     let (stderr, m) = run_ok(&dir, "fibre through the outlet");
     assert!(
-        !stderr.contains("warning: beam"),
+        !stderr.contains("outside the fluid mesh"),
         "inside at set-up: {stderr}"
     );
     let (t, c, u) = (

@@ -439,7 +439,11 @@ impl Coupler {
 
     /// [`super::section::resolution_warning`] of every coupled beam (a
     /// polyline's pieces together), from the cells of its Gauss points.
-    pub fn resolution_warnings(&self, bins: &CellBins) -> Vec<String> {
+    pub fn resolution_warnings(
+        &self,
+        bins: &CellBins,
+        algorithm: super::config::Algorithm,
+    ) -> Vec<String> {
         let mut out = Vec::new();
         let mut names: Vec<&str> = self.beams.iter().map(|b| base_name(&b.name)).collect();
         names.dedup();
@@ -456,6 +460,7 @@ impl Coupler {
             out.extend(super::section::resolution_warning(
                 name,
                 self.params.section.model,
+                algorithm,
                 radius,
                 sizes,
             ));

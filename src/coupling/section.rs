@@ -43,6 +43,7 @@
 use nalgebra::Vector3;
 use serde::Deserialize;
 
+use super::config::Algorithm;
 use crate::beam::hermite::HermiteElement;
 
 /// Where the velocity constraint is imposed.
@@ -155,6 +156,7 @@ impl SectionLines {
 pub fn resolution_warning(
     beam: &str,
     model: CouplingModel,
+    algorithm: Algorithm,
     radius: f64,
     cell_sizes: impl IntoIterator<Item = f64>,
 ) -> Option<String> {
@@ -168,11 +170,20 @@ pub fn resolution_warning(
     h.sort_by(f64::total_cmp);
     let median = h[h.len() / 2];
     let d = 2.0 * radius;
+    let remedy = if algorithm == Algorithm::BeamToFluid {
+        "use `coupling { model crossSection; }`".to_string()
+    } else {
+        format!(
+            "`model crossSection`, which imposes it on the beam's surface, is available for \
+             beamToFluid only, not yet for {}",
+            algorithm.keyword()
+        )
+    };
     (median < d).then(|| {
         format!(
             "beam '{beam}': the fluid cells around it (h = {} m) are smaller than its diameter {} m: \
              the line coupling model imposes the beam's velocity on a tube of about the cell size, \
-             not on the beam, so the result depends on the mesh; use `coupling {{ model crossSection; }}`",
+             not on the beam, so the result depends on the mesh; {remedy}",
             super::coupler::round_sig(median),
             super::coupler::round_sig(d)
         )
@@ -303,15 +314,29 @@ mod tests {
 
     #[test]
     fn line_model_on_a_mesh_finer_than_the_beam_warns() {
-        let w = resolution_warning("post", CouplingModel::Line, 0.05, [0.025, 0.03, 0.2])
+        let b2f = Algorithm::BeamToFluid;
+        let w = resolution_warning("post", CouplingModel::Line, b2f, 0.05, [0.025, 0.03, 0.2])
             .expect("h = 0.03 < d = 0.1");
         assert!(
             w.contains("beam 'post'") && w.contains("crossSection") && w.contains("0.03"),
             "{w}"
         );
-        assert!(resolution_warning("post", CouplingModel::Line, 0.05, [0.1, 0.2]).is_none());
-        assert!(resolution_warning("post", CouplingModel::CrossSection, 0.05, [0.01]).is_none());
-        assert!(resolution_warning("post", CouplingModel::Line, 0.0, [0.01]).is_none());
+        assert!(resolution_warning("post", CouplingModel::Line, b2f, 0.05, [0.1, 0.2]).is_none());
+        let xs = CouplingModel::CrossSection;
+        assert!(resolution_warning("post", xs, b2f, 0.05, [0.01]).is_none());
+        assert!(resolution_warning("post", CouplingModel::Line, b2f, 0.0, [0.01]).is_none());
+        let w = resolution_warning(
+            "f",
+            CouplingModel::Line,
+            Algorithm::FluidToBeam,
+            0.05,
+            [0.01],
+        )
+        .unwrap();
+        assert!(
+            w.contains("beamToFluid only, not yet for fluidToBeam"),
+            "{w}"
+        );
     }
 
     #[test]

@@ -761,8 +761,8 @@ fn setup_warnings(scene: &Scene) -> Vec<String> {
         return w;
     };
     w.extend(crate::coupling::coverage_warnings(&c.coupler.coverage()));
-    w.extend(c.coupler.resolution_warnings(&c.bins));
     let cfg = c.algorithm.config();
+    w.extend(c.coupler.resolution_warnings(&c.bins, cfg.algorithm));
     if cfg.accept_unconverged && cfg.algorithm != crate::coupling::config::Algorithm::BeamToFluid {
         w.push(format!(
             "coupling/acceptUnconverged: a fixed point still above tolerance {:e} after {} iterations is accepted (coupling_converged = 0 in monitor.csv)",

@@ -252,6 +252,7 @@ impl Sidecar {
             out.extend(crate::coupling::section::resolution_warning(
                 name,
                 scene.coupling.model,
+                scene.coupling.algorithm,
                 scene.radii[b],
                 sizes,
             ));
