@@ -183,8 +183,10 @@ fn fibre_carried_out_through_the_outlet() {
     let l = dist(a, b);
     set_beams(&dir, &fibre("fibre", a, b, 8));
     let (stderr, m) = run_ok(&dir, "fibre through the outlet");
+    // The set-up warnings come before the first step's line.
+    let setup = stderr.split("step 1 ").next().unwrap_or("");
     assert!(
-        !stderr.contains("outside the fluid mesh"),
+        !setup.contains("outside the fluid mesh"),
         "inside at set-up: {stderr}"
     );
     let (t, c, u) = (
