@@ -9,7 +9,8 @@
 //!   every line, its drag comes within 5 % of the body-fitted drag, while
 //!   the line model's error does not fall below h = d;
 //! - `model line` on cells smaller than the diameter warns, naming the
-//!   beam and suggesting crossSection; crossSection does not.
+//!   beam and suggesting crossSection; crossSection warns on cells larger
+//!   than the diameter.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -199,7 +200,7 @@ fn cross_section_converges_to_the_body_fitted_cylinder_and_line_stalls() {
 }
 
 #[test]
-fn line_model_on_cells_smaller_than_the_beam_warns() {
+fn models_outside_their_mesh_range_warn() {
     let tmp = tempfile::tempdir().unwrap();
     let c = box_case(
         tmp.path(),

@@ -147,12 +147,16 @@ impl SectionLines {
     }
 }
 
-/// The set-up warning of a beam coupled by the line model on a mesh finer
-/// than its diameter: the line then holds a tube of about the mesh size at
-/// rest, not the beam, and refining the mesh thins the beam. `cell_sizes`
-/// are the sizes (smallest bounding-box extent) of the cells the beam
-/// couples to; their median is compared with 2 `radius`. None when the
-/// model is crossSection, the radius unknown (0) or the mesh not finer.
+/// The set-up warning of a coupling model outside the mesh sizes it is
+/// consistent for. `cell_sizes` are the sizes (smallest bounding-box
+/// extent) of the cells the beam couples to; their median h is compared
+/// with the diameter d = 2 `radius`:
+/// - line with h < d: the line holds a tube of about the mesh size at
+///   rest, not the beam, and refining the mesh thins the beam;
+/// - crossSection with h > d: the perimeter points of a section lie in one
+///   or two cells, whose whole Q1 field they pin: the beam is as thick as
+///   the cells (on the cylinder box +161 % drag at h = d, +336 % at 2d).
+/// None when the radius is unknown (0) or the model fits the mesh.
 pub fn resolution_warning(
     beam: &str,
     model: CouplingModel,
@@ -160,7 +164,7 @@ pub fn resolution_warning(
     radius: f64,
     cell_sizes: impl IntoIterator<Item = f64>,
 ) -> Option<String> {
-    if model != CouplingModel::Line || !(radius > 0.0) {
+    if !(radius > 0.0) {
         return None;
     }
     let mut h: Vec<f64> = cell_sizes.into_iter().filter(|x| x.is_finite()).collect();
@@ -179,15 +183,26 @@ pub fn resolution_warning(
             algorithm.keyword()
         )
     };
-    (median < d).then(|| {
-        format!(
-            "beam '{beam}': the fluid cells around it (h = {} m) are smaller than its diameter {} m: \
-             the line coupling model imposes the beam's velocity on a tube of about the cell size, \
-             not on the beam, so the result depends on the mesh; {remedy}",
-            super::coupler::round_sig(median),
-            super::coupler::round_sig(d)
-        )
-    })
+    match model {
+        CouplingModel::Line => (median < d).then(|| {
+            format!(
+                "beam '{beam}': the fluid cells around it (h = {} m) are smaller than its diameter {} m: \
+                 the line coupling model imposes the beam's velocity on a tube of about the cell size, \
+                 not on the beam, so the result depends on the mesh; {remedy}",
+                super::coupler::round_sig(median),
+                super::coupler::round_sig(d)
+            )
+        }),
+        CouplingModel::CrossSection => (median > d).then(|| {
+            format!(
+                "beam '{beam}': the fluid cells around it (h = {} m) are larger than its diameter {} m: \
+                 the crossSection model's perimeter points pin the whole cells they lie in, so the beam \
+                 acts as thick as the cells; `model line` is consistent for h at or above the diameter",
+                super::coupler::round_sig(median),
+                super::coupler::round_sig(d)
+            )
+        }),
+    }
 }
 
 /// The global axis least aligned with the element's chord (its end tangent
@@ -313,7 +328,7 @@ mod tests {
     }
 
     #[test]
-    fn line_model_on_a_mesh_finer_than_the_beam_warns() {
+    fn models_outside_their_mesh_range_warn() {
         let b2f = Algorithm::BeamToFluid;
         let w = resolution_warning("post", CouplingModel::Line, b2f, 0.05, [0.025, 0.03, 0.2])
             .expect("h = 0.03 < d = 0.1");
@@ -324,6 +339,11 @@ mod tests {
         assert!(resolution_warning("post", CouplingModel::Line, b2f, 0.05, [0.1, 0.2]).is_none());
         let xs = CouplingModel::CrossSection;
         assert!(resolution_warning("post", xs, b2f, 0.05, [0.01]).is_none());
+        let w = resolution_warning("post", xs, b2f, 0.05, [0.2]).expect("h = 0.2 > d = 0.1");
+        assert!(
+            w.contains("larger than its diameter") && w.contains("model line"),
+            "{w}"
+        );
         assert!(resolution_warning("post", CouplingModel::Line, b2f, 0.0, [0.01]).is_none());
         let w = resolution_warning(
             "f",
