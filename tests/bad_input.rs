@@ -627,6 +627,39 @@ fn table() -> Vec<Bad> {
             Of("gaussPoints 0;"),
             "gaussPoints",
         ),
+        // ----- cylinder-box: the crossSection coupling model ------------
+        b(
+            "crossSection with radius 0",
+            "cylinder-box",
+            "constant/beamProperties",
+            Replace("radius 0.05;", "radius 0;"),
+            Of("model       crossSection;"),
+            "beam 'cylinder' has 0",
+        ),
+        b(
+            "crossSection with fluidToBeam",
+            "cylinder-box",
+            "constant/beamProperties",
+            Replace("algorithm   beamToFluid;", "algorithm   fluidToBeam;"),
+            Of("model       crossSection;"),
+            "beam 'cylinder' is coupled with fluidToBeam",
+        ),
+        b(
+            "crossSection with two section points",
+            "cylinder-box",
+            "constant/beamProperties",
+            Replace("sectionPoints 16;", "sectionPoints 2;"),
+            Of("sectionPoints 2;"),
+            "sectionPoints",
+        ),
+        b(
+            "coupling model misspelt",
+            "cylinder-box",
+            "constant/beamProperties",
+            Replace("model       crossSection;", "model       crossSecton;"),
+            Of("crossSecton"),
+            "crossSection",
+        ),
         b(
             "coupling dictionary missing",
             "obstacle",
@@ -850,10 +883,16 @@ fn shrink(case: &str, dir: &Path) {
             "endTime         1;",
             "endTime         0.03;",
         ),
+        "cylinder-box" => (
+            "nx 24;  ny 12;",
+            "nx 6;  ny 3;",
+            "endTime         1;",
+            "endTime         1;",
+        ),
         other => panic!("no shrink rule for {other}"),
     };
-    // The obstacle's resolution lives in system/caseSize.
-    let mesh_file = if case == "obstacle" {
+    // The obstacle's and the cylinder box's resolution lives in system/caseSize.
+    let mesh_file = if case == "obstacle" || case == "cylinder-box" {
         "system/caseSize"
     } else {
         "system/blockMeshDict"
@@ -991,6 +1030,11 @@ fn bad_obstacle_inputs_are_located_errors() {
 }
 
 #[test]
+fn bad_cylinder_box_inputs_are_located_errors() {
+    run_table("cylinder-box");
+}
+
+#[test]
 fn bad_fiber_inputs_are_located_errors() {
     run_table("fiber");
 }
@@ -998,7 +1042,7 @@ fn bad_fiber_inputs_are_located_errors() {
 /// The shrunk, unbroken cases run: the table's failures come from the break.
 #[test]
 fn unbroken_shrunk_cases_run() {
-    for case in ["channel", "obstacle", "fiber"] {
+    for case in ["channel", "obstacle", "fiber", "cylinder-box"] {
         let (_tmp, dir) = common::copy_case(&base(case));
         shrink(case, &dir);
         let (ok, stderr) = run(&dir, Duration::from_secs(120)).expect("finishes");

@@ -22,6 +22,7 @@ use thiserror::Error;
 use super::penalty::{coupling_points, CouplingPoint, PenaltyMatrices, ScalarTriplets};
 use super::project::{integration_points, ProjectError, ProjectParams};
 use super::search::{search, SearchError, SearchParams};
+use super::section::{CouplingModel, SectionLines, SectionParams};
 use super::segment::{segment, SegmentError, SegmentParams};
 use crate::beam::hermite::HermiteElement;
 use crate::beam::{BeamState, BeamSystem};
@@ -36,6 +37,8 @@ pub struct CouplerParams {
     pub segment: SegmentParams,
     /// Gauss points per segment and projection tolerances.
     pub project: ProjectParams,
+    /// The coupling model: centreline or cross-section perimeter lines.
+    pub section: SectionParams,
     /// A beam whose centreline DoFs changed by at most `move_tol` times the
     /// beam model size since its geometry was built has not moved. Default
     /// 1e-12 (round-off of a beam at rest stays far below).
@@ -48,6 +51,7 @@ impl Default for CouplerParams {
             search: SearchParams::default(),
             segment: SegmentParams::default(),
             project: ProjectParams::default(),
+            section: SectionParams::default(),
             move_tol: 1e-12,
         }
     }
@@ -65,6 +69,10 @@ pub enum CouplingError {
     Segment { beam: String, source: SegmentError },
     #[error("beam '{beam}': Gauss point projection failed: {source}")]
     Project { beam: String, source: ProjectError },
+    #[error("beam '{beam}': coupling model crossSection needs a positive section radius, found {radius}")]
+    NoRadius { beam: String, radius: f64 },
+    #[error("{radii} radii given for {beams} beams")]
+    RadiiCount { radii: usize, beams: usize },
     #[error("the fluid mesh has {cells} cells, its bins {bins}")]
     BinsMismatch { cells: usize, bins: usize },
 }
@@ -93,6 +101,10 @@ struct CoupledBeam {
     elements: Range<usize>,
     /// Scalar centreline DoFs of the elements (for the moved test).
     dofs: Vec<usize>,
+    /// Index in the system's beams.
+    system_beam: usize,
+    /// Cross-section radius (set by [`Coupler::with_radii`]).
+    radius: f64,
     geometry: Option<BeamGeometry>,
 }
 
@@ -179,8 +191,9 @@ impl Coupler {
         let beams = system
             .beams()
             .iter()
-            .filter(|b| names.is_empty() || names.iter().any(|n| n == base_name(&b.name)))
-            .map(|b| {
+            .enumerate()
+            .filter(|(_, b)| names.is_empty() || names.iter().any(|n| n == base_name(&b.name)))
+            .map(|(system_beam, b)| {
                 let mut dofs: Vec<usize> = b
                     .elements
                     .clone()
@@ -192,6 +205,8 @@ impl Coupler {
                     name: b.name.clone(),
                     elements: b.elements.clone(),
                     dofs,
+                    system_beam,
+                    radius: 0.0,
                     geometry: None,
                 }
             })
@@ -205,6 +220,37 @@ impl Coupler {
             matrices: PenaltyMatrices::default(),
             scale: system.size().max(f64::MIN_POSITIVE),
         })
+    }
+
+    /// Sets the cross-section radius of every system beam (`radii[i]` of
+    /// `system.beams()[i]`); the crossSection model needs a positive radius
+    /// on every coupled beam.
+    pub fn with_radii(mut self, radii: &[f64]) -> Result<Self, CouplingError> {
+        let n = self.beams.iter().map(|b| b.system_beam + 1).max().unwrap_or(0);
+        if radii.len() < n {
+            return Err(CouplingError::RadiiCount {
+                radii: radii.len(),
+                beams: n,
+            });
+        }
+        for b in &mut self.beams {
+            b.radius = radii[b.system_beam];
+        }
+        self.check_radii()?;
+        Ok(self)
+    }
+
+    fn check_radii(&self) -> Result<(), CouplingError> {
+        if self.params.section.model == CouplingModel::Line {
+            return Ok(());
+        }
+        match self.beams.iter().find(|b| !(b.radius > 0.0 && b.radius.is_finite())) {
+            Some(b) => Err(CouplingError::NoRadius {
+                beam: base_name(&b.name).to_string(),
+                radius: b.radius,
+            }),
+            None => Ok(()),
+        }
     }
 
     pub fn penalty(&self) -> f64 {
@@ -255,6 +301,7 @@ impl Coupler {
                 bins: bins.n_cells(),
             });
         }
+        self.check_radii()?;
         let mut st = GeometryStats::default();
         let tol = self.params.move_tol * self.scale;
         let mut changed = false;
@@ -279,22 +326,24 @@ impl Coupler {
                 .map(|e| system.element_hermite(e, state))
                 .collect();
             let t0 = Instant::now();
-            let pairs = search(mesh, bins, &curves, &self.params.search).map_err(|source| {
-                CouplingError::Search {
-                    beam: b.name.clone(),
-                    source,
-                }
-            })?;
-            let t1 = Instant::now();
-            let seg =
-                segment(mesh, bins, &curves, &pairs, &self.params.segment).map_err(|source| {
-                    CouplingError::Segment {
+            let radius = b.radius;
+            let lines = SectionLines::new(&curves, |_| radius, &self.params.section);
+            let pairs =
+                search(mesh, bins, &lines.curves, &self.params.search).map_err(|source| {
+                    CouplingError::Search {
                         beam: b.name.clone(),
                         source,
                     }
                 })?;
+            let t1 = Instant::now();
+            let seg = segment(mesh, bins, &lines.curves, &pairs, &self.params.segment).map_err(
+                |source| CouplingError::Segment {
+                    beam: b.name.clone(),
+                    source,
+                },
+            )?;
             let t2 = Instant::now();
-            let ip = integration_points(mesh, &curves, &seg, &self.params.project).map_err(
+            let ip = integration_points(mesh, &lines.curves, &seg, &self.params.project).map_err(
                 |source| CouplingError::Project {
                     beam: b.name.clone(),
                     source,
@@ -302,7 +351,7 @@ impl Coupler {
             )?;
             let first = b.elements.start;
             let vectors = &self.element_vectors;
-            let local = coupling_points(&seg, &ip);
+            let local = coupling_points(&seg, &ip, &lines, &curves);
             let matrices = assemble_by_segment(mesh, &curves, |e| vectors[first + e], &local);
             let points: Vec<CouplingPoint> = local
                 .into_iter()
@@ -323,7 +372,12 @@ impl Coupler {
                     .iter()
                     .filter(|s| !s.shared_with.is_empty())
                     .count(),
-                uncovered_length: seg.total_uncovered_length(),
+                uncovered_length: seg
+                    .uncovered_length
+                    .iter()
+                    .zip(&lines.fraction)
+                    .map(|(l, f)| l * f)
+                    .sum(),
                 coupled_length: points.iter().map(|p| p.weight).sum(),
                 points,
                 matrices,
@@ -379,6 +433,37 @@ impl Coupler {
             };
             out[i].coupled += g.coupled_length;
             out[i].outside += g.uncovered_length;
+        }
+        out
+    }
+
+    /// [`super::section::resolution_warning`] of every coupled beam (a
+    /// polyline's pieces together), from the cells of its Gauss points.
+    pub fn resolution_warnings(
+        &self,
+        bins: &CellBins,
+        algorithm: super::config::Algorithm,
+    ) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut names: Vec<&str> = self.beams.iter().map(|b| base_name(&b.name)).collect();
+        names.dedup();
+        for name in names {
+            let beams = || self.beams.iter().filter(|b| base_name(&b.name) == name);
+            let radius = beams().map(|b| b.radius).fold(0.0, f64::max);
+            let sizes = beams()
+                .filter_map(|b| b.geometry.as_ref())
+                .flat_map(|g| g.points.iter())
+                .map(|p| {
+                    let e = bins.cell_box(p.cell).extent();
+                    e[0].min(e[1]).min(e[2])
+                });
+            out.extend(super::section::resolution_warning(
+                name,
+                self.params.section.model,
+                algorithm,
+                radius,
+                sizes,
+            ));
         }
         out
     }
@@ -771,6 +856,76 @@ mod tests {
             assert!((x - y).norm() < 1e-14, "{x} vs {y}");
         }
         assert!((reference.k_ff.sum() - fast.k_ff.sum()).abs() < 1e-14);
+    }
+
+    fn coupled_length(sys: &BeamSystem, mesh: &HexMesh, section: SectionParams, r: f64) -> f64 {
+        let bins = CellBins::new(mesh).unwrap();
+        let params = CouplerParams {
+            section,
+            ..Default::default()
+        };
+        let mut c = Coupler::new(sys, &[], 10.0, params)
+            .unwrap()
+            .with_radii(&[r])
+            .unwrap();
+        let s = c.update(mesh, &bins, sys, sys.state()).unwrap();
+        assert!((s.coupled_length - c.matrices().k_ff.sum()).abs() < 1e-12);
+        c.matrices().k_ff.sum()
+    }
+
+    /// eps keeps its meaning: per unit length the cross-section points weigh
+    /// what the line model's do (K_FF sums to the coupled length in both),
+    /// on a straight rod and on a curved one, with and without a centre
+    /// share.
+    #[test]
+    fn cross_section_weights_sum_to_the_line_models_per_length() {
+        use crate::coupling::section::CouplingModel;
+        let mesh = HexMesh::structured_box([8, 8, 8], [0.0; 3], [1.0; 3]);
+        let (nodes, _, _) = crate::beam::cases::arc_nodes(
+            [0.5, 0.2, 0.5],
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            0.3,
+            std::f64::consts::FRAC_PI_2,
+            4,
+        );
+        let arc = BeamSystem::new(
+            &[BeamSpec {
+                name: "arc".into(),
+                element: ElementType::TorsionFree,
+                props: props(1e4, 1.0, 1.0),
+                nodes,
+                triads: None,
+            }],
+            &[],
+        )
+        .unwrap();
+        for sys in [rod([0.1, 0.3, 0.35], [0.9, 0.6, 0.4], 3), arc] {
+            let line = coupled_length(&sys, &mesh, SectionParams::default(), 0.0);
+            for (points, centre_weight) in [(8, 0.0), (5, 0.3)] {
+                let xs = SectionParams {
+                    model: CouplingModel::CrossSection,
+                    points,
+                    centre_weight,
+                };
+                let l = coupled_length(&sys, &mesh, xs, 0.04);
+                assert!((l - line).abs() < 1e-9 * line, "{l} vs {line}");
+            }
+        }
+        // Radius 0 with crossSection is an error naming the beam.
+        let sys = rod([0.1, 0.3, 0.35], [0.9, 0.6, 0.4], 3);
+        let xs = CouplerParams {
+            section: SectionParams {
+                model: CouplingModel::CrossSection,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let e = Coupler::new(&sys, &[], 1.0, xs)
+            .unwrap()
+            .with_radii(&[0.0])
+            .unwrap_err();
+        assert!(e.to_string().contains("beam 'rod'"), "{e}");
     }
 
     #[test]
