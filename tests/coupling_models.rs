@@ -130,13 +130,12 @@ fn the_radius_changes_the_flow_with_cross_section_and_not_with_line() {
             .flat_map(|(x, y)| (0..3).map(move |k| (x[k] - y[k]).abs()))
             .fold(0.0, f64::max)
     };
-    // The line model ignores the radius (the limitation crossSection removes).
-    assert!(
-        u[0].iter()
-            .zip(&u[1])
-            .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)),
-        "line: radius changed the flow"
-    );
+    // The line model ignores the radius (the limitation crossSection
+    // removes): the flows agree to the spread of two runs of the same case
+    // (the parallel FGMRES reductions; 2.2e-16 measured with both radii
+    // 0.05), far below what the radius moves with crossSection.
+    let line_diff = max_diff(&u[0], &u[1]);
+    assert!(line_diff <= 1e-12, "line: radius changed the flow by {line_diff:e}");
     let d = max_diff(&u[2], &u[3]);
     assert!(
         d > 0.05,
