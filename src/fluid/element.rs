@@ -516,6 +516,37 @@ mod tests {
         }
     }
 
+    /// The largest difference between the kernel's Jacobian and a central
+    /// difference quotient of its residual over the columns `cols` of the
+    /// sample element, relative to the largest Jacobian entry, and where.
+    fn worst_fd_difference(
+        p: &KernelParams,
+        cols: impl Iterator<Item = usize>,
+    ) -> (f64, usize, usize) {
+        let mut r0 = [0.0; 32];
+        let mut k = Box::new([[0.0; 32]; 32]);
+        element_kernel(p, &sample_element(), &mut r0, Some(&mut k));
+        let scale = k.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let h = 1e-6;
+        let mut worst = (0.0f64, 0, 0);
+        for col in cols {
+            let mut ep = sample_element();
+            let mut em = sample_element();
+            ep.q[col / 4][col % 4] += h;
+            em.q[col / 4][col % 4] -= h;
+            let (mut rp, mut rm) = ([0.0; 32], [0.0; 32]);
+            element_kernel(p, &ep, &mut rp, None);
+            element_kernel(p, &em, &mut rm, None);
+            for row in 0..32 {
+                let d = ((rp[row] - rm[row]) / (2.0 * h) - k[row][col]).abs() / scale;
+                if d > worst.0 {
+                    worst = (d, row, col);
+                }
+            }
+        }
+        worst
+    }
+
     #[test]
     fn pressure_columns_exact_in_convective_regime() {
         // tau depends on |u| but not on p: the pressure columns must
@@ -532,28 +563,8 @@ mod tests {
             newton: true,
             convection: true,
         };
-        let e = sample_element();
-        let mut r0 = [0.0; 32];
-        let mut k = Box::new([[0.0; 32]; 32]);
-        element_kernel(&p, &e, &mut r0, Some(&mut k));
-        let h = 1e-6;
-        let scale = k.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-        for col in (3..32).step_by(4) {
-            let mut ep = sample_element();
-            let mut em = sample_element();
-            ep.q[col / 4][3] += h;
-            em.q[col / 4][3] -= h;
-            let (mut rp, mut rm) = ([0.0; 32], [0.0; 32]);
-            element_kernel(&p, &ep, &mut rp, None);
-            element_kernel(&p, &em, &mut rm, None);
-            for row in 0..32 {
-                let fd = (rp[row] - rm[row]) / (2.0 * h);
-                assert!(
-                    (fd - k[row][col]).abs() < 1e-8 * scale,
-                    "row {row} col {col}"
-                );
-            }
-        }
+        let (worst, row, col) = worst_fd_difference(&p, (3..32).step_by(4));
+        assert!(worst < 1e-8, "row {row} col {col}: {worst:e}");
     }
 
     /// At a steady state (u = u_old, f = f_old) the residual of backward
@@ -608,29 +619,8 @@ mod tests {
             newton: true,
             convection: true,
         };
-        let e = sample_element();
-        let mut r0 = [0.0; 32];
-        let mut k = Box::new([[0.0; 32]; 32]);
-        element_kernel(&p, &e, &mut r0, Some(&mut k));
-        let scale = k.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-        let h = 1e-6;
-        for col in 0..32 {
-            let mut ep = sample_element();
-            let mut em = sample_element();
-            ep.q[col / 4][col % 4] += h;
-            em.q[col / 4][col % 4] -= h;
-            let (mut rp, mut rm) = ([0.0; 32], [0.0; 32]);
-            element_kernel(&p, &ep, &mut rp, None);
-            element_kernel(&p, &em, &mut rm, None);
-            for row in 0..32 {
-                let fd = (rp[row] - rm[row]) / (2.0 * h);
-                assert!(
-                    (fd - k[row][col]).abs() < 1e-7 * scale,
-                    "row {row} col {col}: fd {fd} k {}",
-                    k[row][col]
-                );
-            }
-        }
+        let (worst, row, col) = worst_fd_difference(&p, 0..32);
+        assert!(worst < 1e-7, "row {row} col {col}: {worst:e}");
     }
 
     /// In the convective regime (tau_M and tau_C set by |u| at every
@@ -651,27 +641,8 @@ mod tests {
                 newton: true,
                 convection: true,
             };
-            let e = sample_element();
-            let mut r0 = [0.0; 32];
-            let mut k = Box::new([[0.0; 32]; 32]);
-            element_kernel(&p, &e, &mut r0, Some(&mut k));
-            let scale = k.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-            let h = 1e-6;
-            let mut worst = 0.0f64;
-            for col in 0..32 {
-                let mut ep = sample_element();
-                let mut em = sample_element();
-                ep.q[col / 4][col % 4] += h;
-                em.q[col / 4][col % 4] -= h;
-                let (mut rp, mut rm) = ([0.0; 32], [0.0; 32]);
-                element_kernel(&p, &ep, &mut rp, None);
-                element_kernel(&p, &em, &mut rm, None);
-                for row in 0..32 {
-                    let fd = (rp[row] - rm[row]) / (2.0 * h);
-                    worst = worst.max((fd - k[row][col]).abs() / scale);
-                }
-            }
-            assert!(worst < 1e-7, "{tau_time:?}: worst relative difference {worst:e}");
+            let (worst, row, col) = worst_fd_difference(&p, 0..32);
+            assert!(worst < 1e-7, "{tau_time:?}: row {row} col {col}: {worst:e}");
         }
     }
 
