@@ -157,6 +157,13 @@ fn obstacle_pipe_and_file_agree_and_hold_the_fluid_at_the_beam() {
     );
     let pvd = std::fs::read_to_string(pipe.dir.join("fbi/openfoam/beams.pvd")).unwrap();
     assert_eq!(pvd.matches("<DataSet").count(), 5, "{pvd}");
+    // The final time's row has its fluid columns too: the adapter's goodbye
+    // carries U of the requested cells there (NaN before).
+    for (k, row) in rows.iter().enumerate() {
+        assert!(row.iter().all(|v| v.is_finite()), "row {k}: {row:?}");
+    }
+    let last = rows[40][col("force_x")];
+    assert!((last - drag).abs() < 0.05 * drag, "drag {last} at t = 0.4, {drag} at 0.39");
 }
 
 #[test]

@@ -50,7 +50,7 @@ fn round_trips(mode: Mode, n: usize, steps: usize) -> anyhow::Result<Vec<f64>> {
                     times.push(dt);
                 }
             }
-            peer.goodbye((WARMUP + steps) as f64 * 1e-3)?;
+            peer.goodbye((WARMUP + steps) as f64 * 1e-3, &u)?;
             Ok(times)
         })
     };

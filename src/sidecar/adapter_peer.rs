@@ -134,11 +134,18 @@ impl AdapterPeer {
         &mut self.link
     }
 
-    /// The normal end of a run.
-    pub fn goodbye(mut self, time: f64) -> Result<(), ExchangeError> {
+    /// The normal end of a run, with U at `time` of the requested cells
+    /// taken from `u` (all local cells), as the adapter sends it; an empty
+    /// `u` sends none, as adapters before that field did.
+    pub fn goodbye(mut self, time: f64, u: &[[f64; 3]]) -> Result<(), ExchangeError> {
         let rank = self.rank;
+        let u = if u.is_empty() {
+            Vec::new()
+        } else {
+            self.request.iter().map(|&c| u[c as usize]).collect()
+        };
         self.link
-            .send(&Message::Goodbye { time })
+            .send(&Message::Goodbye { time, u })
             .map_err(|source| ExchangeError::Link { rank, source })
     }
 }

@@ -149,6 +149,9 @@ pub struct Exchange {
     /// Time index of the step whose sources are due.
     step: Option<u64>,
     finished: bool,
+    /// U of the active request at the final time, from the goodbyes (None:
+    /// not every rank sent it).
+    final_u: Option<Vec<[f64; 3]>>,
 }
 
 impl Exchange {
@@ -264,6 +267,7 @@ impl Exchange {
             next: None,
             step: None,
             finished: false,
+            final_u: None,
         })
     }
 
@@ -346,6 +350,7 @@ impl Exchange {
             u: vec![[0.0; 3]; if single { 0 } else { active.len }],
         };
         let mut goodbyes = 0;
+        let mut final_u = Some(vec![[0.0; 3]; active.len]);
         for (r, link) in self.links.iter_mut().enumerate() {
             let rank = r as u32;
             match link
@@ -383,7 +388,28 @@ impl Exchange {
                         }
                     }
                 }
-                Message::Goodbye { .. } => goodbyes += 1,
+                Message::Goodbye { u, .. } => {
+                    goodbyes += 1;
+                    let want = active.local[r].len();
+                    if u.len() == want {
+                        if let Some(f) = final_u.as_mut() {
+                            for (v, &i) in u.iter().zip(&active.position[r]) {
+                                f[i] = *v;
+                            }
+                        }
+                    } else if u.is_empty() {
+                        // An adapter that does not send its final velocities.
+                        final_u = None;
+                    } else {
+                        return Err(ExchangeError::Inconsistent {
+                            rank,
+                            what: format!(
+                                "said goodbye with {} velocities for a request of {want}",
+                                u.len()
+                            ),
+                        });
+                    }
+                }
                 Message::Error(message) => return Err(ExchangeError::PeerError { rank, message }),
                 m => {
                     return Err(ExchangeError::Unexpected {
@@ -396,6 +422,7 @@ impl Exchange {
         }
         if goodbyes == self.links.len() {
             self.finished = true;
+            self.final_u = final_u;
             return Ok(None);
         }
         if goodbyes > 0 {
@@ -468,12 +495,21 @@ impl Exchange {
         }
     }
 
+    /// U of the requested cells at the final time (in request order), once
+    /// every rank said goodbye with them.
+    pub fn final_velocities(&self) -> Option<&[[f64; 3]]> {
+        self.final_u.as_deref()
+    }
+
     /// Ends the exchange. Before the adapters said goodbye this tells them
     /// the sidecar stopped, which ends the solver with an error.
     pub fn close(mut self) {
         if !self.finished {
             for link in &mut self.links {
-                let _ = link.send(&Message::Goodbye { time: 0.0 });
+                let _ = link.send(&Message::Goodbye {
+                    time: 0.0,
+                    u: Vec::new(),
+                });
             }
         }
     }
@@ -577,7 +613,8 @@ mod tests {
                             .collect();
                         got.push(peer.step(step, step as f64 * 0.1, 0.1, &u).unwrap());
                     }
-                    peer.goodbye(0.2).unwrap();
+                    let u: Vec<[f64; 3]> = map.iter().map(|&g| [g as f64, r as f64, 3.0]).collect();
+                    peer.goodbye(0.2, &u).unwrap();
                     got
                 })
             })
@@ -607,6 +644,8 @@ mod tests {
         assert_eq!(v.u, vec![[2.0, 0.0, 2.0]]);
         ex.send_sources(&Sources::default()).unwrap();
         assert_eq!(ex.recv_velocities().unwrap(), None);
+        // The goodbyes carry U of the active request at the final time.
+        assert_eq!(ex.final_velocities(), Some(&[[2.0, 0.0, 3.0]][..]));
         ex.close();
         let r: Vec<Vec<SourcesFrame>> = ranks.into_iter().map(|h| h.join().unwrap()).collect();
         // Global 4 is rank 0's local 2; global 1 is rank 1's local 0.
@@ -724,7 +763,7 @@ mod tests {
                     .unwrap();
             let s = peer.step(1, 0.1, 0.1, &[[1.0; 3]; 4]).unwrap();
             assert_eq!(s.kappa, vec![3.0]);
-            peer.goodbye(0.1).unwrap();
+            peer.goodbye(0.1, &[]).unwrap();
         });
         let mut ex = Exchange::connect(&p).unwrap();
         assert!(matches!(ex.recv_velocities(), Err(ExchangeError::Order(_))));

@@ -122,9 +122,12 @@ pub enum Message {
     Sources(SourcesFrame),
     /// The sender gives up; the text says why.
     Error(String),
-    /// Orderly end; the adapter sends its final time.
+    /// Orderly end; the adapter sends its final time and U of the
+    /// requested cells at that time (in request order; empty from the
+    /// sidecar, and from adapters older than this field).
     Goodbye {
         time: f64,
+        u: Vec<[f64; 3]>,
     },
 }
 
@@ -380,9 +383,13 @@ impl Message {
                 p.string(text);
                 p.finish()
             }
-            Message::Goodbye { time } => {
-                let mut p = Put::new(Kind::Goodbye, 8);
+            Message::Goodbye { time, u } => {
+                let mut p = Put::new(Kind::Goodbye, 8 + if u.is_empty() { 0 } else { 8 + 24 * u.len() });
                 p.f64(*time);
+                if !u.is_empty() {
+                    p.u64(u.len() as u64);
+                    p.vecs(u);
+                }
                 p.finish()
             }
         }
@@ -468,7 +475,16 @@ impl Message {
                 })
             }
             Kind::Error => Message::Error(g.string()?),
-            Kind::Goodbye => Message::Goodbye { time: g.f64()? },
+            Kind::Goodbye => {
+                let time = g.f64()?;
+                let u = if g.at == g.b.len() {
+                    Vec::new()
+                } else {
+                    let n = g.count(24)?;
+                    g.vecs(n)?
+                };
+                Message::Goodbye { time, u }
+            }
         };
         g.end()?;
         Ok(m)
@@ -547,13 +563,17 @@ mod tests {
             su: vec![[1.0, 2.0, 3.0], [0.0, 0.0, 1e-300]],
         }));
         roundtrip(Message::Error("sidecar: beam solver diverged".into()));
-        roundtrip(Message::Goodbye { time: 2.5 });
+        roundtrip(Message::Goodbye { time: 2.5, u: Vec::new() });
+        roundtrip(Message::Goodbye {
+            time: 2.5,
+            u: vec![[1.0, 0.5, -2.0], [0.0, 1e-300, 3.0]],
+        });
     }
 
     /// The layout in docs/exchange-protocol.md, byte for byte.
     #[test]
     fn goodbye_layout_matches_the_spec() {
-        let b = Message::Goodbye { time: 1.0 }.encode();
+        let b = Message::Goodbye { time: 1.0, u: Vec::new() }.encode();
         let mut want = b"FBIX".to_vec();
         want.extend_from_slice(&[1, 0, 6, 0, 8, 0, 0, 0, 0, 0, 0, 0]);
         want.extend_from_slice(&1.0f64.to_le_bytes());
@@ -564,7 +584,7 @@ mod tests {
 
     #[test]
     fn bad_headers_are_named() {
-        let mut b = Message::Goodbye { time: 1.0 }.encode();
+        let mut b = Message::Goodbye { time: 1.0, u: Vec::new() }.encode();
         b[4] = 2;
         assert_eq!(
             Message::decode_frame(&b),

@@ -356,8 +356,10 @@ impl Sidecar {
             own += t0.elapsed();
             on_step(&v);
         }
-        // The final time has no velocities any more: its row has no fluid values.
-        self.monitor_row(time, steps, None, last.elapsed().as_secs_f64())?;
+        // The final time's velocities came with the goodbyes (NaN fluid
+        // columns only from an adapter that does not send them).
+        let final_u = ex.final_velocities().map(<[_]>::to_vec);
+        self.monitor_row(time, steps, final_u.as_deref(), last.elapsed().as_secs_f64())?;
         let loop_seconds = first_step_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
         Ok(ServeSummary {
             steps,

@@ -118,8 +118,22 @@ Foam::fv::fbiMomentumSource::~fbiMomentumSource()
     }
     try
     {
-        fbi::Writer w(fbi::kindGoodbye, 8);
+        // The final time and U of the requested cells at it (from the
+        // last corrector): the sidecar's last monitor row needs the fluid.
+        const std::size_t n =
+            latestU_.size() == request_.size() ? latestU_.size() : 0;
+        fbi::Writer w(fbi::kindGoodbye, 8 + (n ? 8 + 24*n : 0));
         w.putF64(mesh_.time().value());
+        if (n)
+        {
+            w.putU64(std::uint64_t(n));
+            for (const vector& u : latestU_)
+            {
+                w.putF64(u.x());
+                w.putF64(u.y());
+                w.putF64(u.z());
+            }
+        }
         link_->send(w.finish());
     }
     catch (...)
@@ -373,6 +387,16 @@ void Foam::fv::fbiMomentumSource::applySources
         su_[sourceCells_[i]] += s;
     }
     r.expectEnd();
+}
+
+
+void Foam::fv::fbiMomentumSource::correct(volVectorField& U)
+{
+    latestU_.setSize(request_.size());
+    forAll(request_, i)
+    {
+        latestU_[i] = U[request_[i]];
+    }
 }
 
 

@@ -76,6 +76,10 @@ class fbiMomentumSource
     // Time index of the last exchange (-1: none yet).
     label exchangedIndex_;
 
+    // U of the requested cells after the latest corrector (the goodbye
+    // sends it: the field itself is gone when the options are destroyed).
+    List<vector> latestU_;
+
 
     void connect();
     labelList readCellRequest(const fbi::Frame& f) const;
@@ -102,6 +106,9 @@ public:
     virtual ~fbiMomentumSource();
 
     virtual void addSup(fvMatrix<vector>& eqn, const label fieldi);
+
+    // Keeps U of the requested cells after each corrector (latestU_).
+    virtual void correct(volVectorField& U);
 
     // Compressible variants are refused rather than silently ignored.
     virtual void addSup
