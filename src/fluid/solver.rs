@@ -139,13 +139,14 @@ pub struct NewtonParams {
     /// 1e-4.
     pub forcing_max: f64,
     /// Relative linear tolerance of the first solve of a step under
-    /// [`NewtonParams::step_tol`]. The step test needs two updates anyway
-    /// (it measures their contraction), so a tight first solve only moves
-    /// work from the second one. Default 1e-2, measured on the obstacle:
-    /// at h = 1/16, dt = 1e-3 (30 steps) 679 FGMRES iterations in 89
-    /// solves against 664 in 61 with 1e-4 (same time); at h = 1/16, dt =
-    /// 5e-2 (Courant 0.8, 10 steps, three to four Newton iterations a
-    /// step) 474 in 35 against 590 in 34, CPU time 7.4 s against 9.6 s.
+    /// [`NewtonParams::step_tol`] (at least `forcing_max`). Default 1e-4.
+    /// Measured on the obstacle with 1e-2 instead: at large steps (h =
+    /// 1/16, dt = 5e-2, Courant 0.8, 10 steps, three to four Newton
+    /// iterations a step) 474 FGMRES iterations against 590, CPU time 7.4
+    /// s against 9.6 s; at the paper's step (96x32x32, dt = 1e-3) a third
+    /// solve in most steps and a median step of 0.81-0.82 s against
+    /// 0.67-0.69 s (`fbi bench step-cost`, quiet machine): a loose first
+    /// solve pays only where Newton needs more than two iterations anyway.
     pub forcing_first: f64,
     /// Relative linear tolerance of the second and later solves of a step
     /// under [`NewtonParams::step_tol`] (with `forcing_max > 0`). Their
@@ -202,7 +203,7 @@ impl Default for NewtonParams {
             divergence_factor: 1e8,
             jacobian: JacobianUpdate::default(),
             forcing_max: 1e-4,
-            forcing_first: 1e-2,
+            forcing_first: 1e-4,
             forcing_later: 1e-2,
             extrapolate: true,
             fixed_iterations: None,
