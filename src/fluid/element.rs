@@ -516,6 +516,23 @@ mod tests {
         }
     }
 
+    /// A fluid whose tau_M and tau_C are set by |u| at every Gauss point of
+    /// the sample element (away from the kinks of their max/min).
+    fn convective_params(tau_time: TauTime) -> KernelParams {
+        KernelParams {
+            rho: 1.3,
+            mu: 0.05,
+            theta: 0.5,
+            inv_dt: 10.0,
+            supg: true,
+            pspg: true,
+            grad_div: true,
+            tau_time,
+            newton: true,
+            convection: true,
+        }
+    }
+
     /// The largest difference between the kernel's Jacobian and a central
     /// difference quotient of its residual over the columns `cols` of the
     /// sample element, relative to the largest Jacobian entry, and where.
@@ -551,18 +568,7 @@ mod tests {
     fn pressure_columns_exact_in_convective_regime() {
         // tau depends on |u| but not on p: the pressure columns must
         // match a difference quotient to round-off.
-        let p = KernelParams {
-            rho: 1.3,
-            mu: 0.05,
-            theta: 0.5,
-            inv_dt: 10.0,
-            supg: true,
-            pspg: true,
-            grad_div: true,
-            tau_time: TauTime::WithDt,
-            newton: true,
-            convection: true,
-        };
+        let p = convective_params(TauTime::WithDt);
         let (worst, row, col) = worst_fd_difference(&p, (3..32).step_by(4));
         assert!(worst < 1e-8, "row {row} col {col}: {worst:e}");
     }
@@ -629,18 +635,7 @@ mod tests {
     #[test]
     fn jacobian_exact_in_convective_regime() {
         for tau_time in [TauTime::WithDt, TauTime::WithoutDt] {
-            let p = KernelParams {
-                rho: 1.3,
-                mu: 0.05,
-                theta: 0.5,
-                inv_dt: 10.0,
-                supg: true,
-                pspg: true,
-                grad_div: true,
-                tau_time,
-                newton: true,
-                convection: true,
-            };
+            let p = convective_params(tau_time);
             let (worst, row, col) = worst_fd_difference(&p, 0..32);
             assert!(worst < 1e-7, "{tau_time:?}: row {row} col {col}: {worst:e}");
         }

@@ -358,8 +358,7 @@ impl Sidecar {
         }
         // The final time's velocities came with the goodbyes (NaN fluid
         // columns only from an adapter that does not send them).
-        let final_u = ex.final_velocities().map(<[_]>::to_vec);
-        self.monitor_row(time, steps, final_u.as_deref(), last.elapsed().as_secs_f64())?;
+        self.monitor_row(time, steps, ex.final_velocities(), last.elapsed().as_secs_f64())?;
         let loop_seconds = first_step_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
         Ok(ServeSummary {
             steps,
