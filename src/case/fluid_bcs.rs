@@ -56,16 +56,77 @@ fn map_patch(
         }
         "noSlip" => VelocityBc::NoSlip,
         "slip" | "symmetryPlane" | "symmetry" => VelocityBc::Slip,
+        "directionMixed" => direction_mixed(u_file, pu)?,
         "zeroGradient" | "inletOutlet" | "pressureInletOutletVelocity" => traction(p_file, pp, rho)?,
         "empty" => return Err(u_err("'empty' (2D) patches are not supported by the native 3D solver".into())),
         other => {
             let span = pu.dict.get("type").map_or(pu.dict.span, |e| e.span);
             return Err(at(u_file, span, &format!("{}/type", key(&pu.name)), format!(
                 "unsupported velocity condition '{other}' (fbi knows fixedValue, uniformFixedValue, noSlip, slip, symmetryPlane, \
-                 symmetry, zeroGradient, inletOutlet)"
+                 symmetry, directionMixed, zeroGradient, inletOutlet)"
             )))
         }
     })
+}
+
+/// OpenFOAM's `directionMixed`, `u = F refValue + (I - F)(u_c + refGradient
+/// / deltaCoeffs)` with the tensor `F = valueFraction`, as fixed Cartesian
+/// components: F must be uniform and diagonal with entries 0 or 1 (F_ii = 1
+/// fixes u_i = refValue_i, F_ii = 0 leaves u_i free, the FEM's natural
+/// condition being OpenFOAM's zero gradient), refGradient zero.
+fn direction_mixed(u_file: &Path, pu: &PatchField<[f64; 3]>) -> Result<VelocityBc, FoamError> {
+    let entry = |name: &str, n: usize| -> Result<Vec<f64>, FoamError> {
+        let k = format!("{}/{name}", key(&pu.name));
+        let e = pu
+            .dict
+            .get(name)
+            .ok_or_else(|| at(u_file, pu.dict.span, &k, format!("directionMixed needs '{name}'")))?;
+        let toks = pu.dict.tokens(name).unwrap_or(&[]);
+        let values = match toks {
+            [w, v] if w.token.as_word() == Some("uniform") => v.token.to_f64s().filter(|c| c.len() == n),
+            _ => None,
+        };
+        values.ok_or_else(|| {
+            at(
+                u_file,
+                e.span,
+                &k,
+                format!(
+                    "the native path reads 'uniform' with {n} components here (a non-uniform {name} has no per-patch \
+                     component form)"
+                ),
+            )
+        })
+    };
+    let f = entry("valueFraction", 6)?;
+    let ref_value = entry("refValue", 3)?;
+    let ref_gradient = entry("refGradient", 3)?;
+    let k = |name: &str| format!("{}/{name}", key(&pu.name));
+    let span = |name: &str| pu.dict.get(name).map_or(pu.dict.span, |e| e.span);
+    // symmTensor order: xx xy xz yy yz zz.
+    let diagonal = [f[0], f[3], f[5]];
+    if [f[1], f[2], f[4]].iter().any(|&x| x != 0.0) || diagonal.iter().any(|&x| x != 0.0 && x != 1.0) {
+        return Err(at(
+            u_file,
+            span("valueFraction"),
+            &k("valueFraction"),
+            format!(
+                "the native path fixes Cartesian components: valueFraction must be diagonal with entries 0 or 1 \
+                 (e.g. (0 0 0 1 0 1) fixes u_y and u_z), found ({})",
+                f.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" ")
+            ),
+        ));
+    }
+    if ref_gradient.iter().any(|&g| g != 0.0) {
+        return Err(at(
+            u_file,
+            span("refGradient"),
+            &k("refGradient"),
+            "the native path's free components have the natural condition (zero gradient): refGradient must be (0 0 0)",
+        ));
+    }
+    let fixed = diagonal.map(|x| x == 1.0);
+    Ok(VelocityBc::components(fixed, [ref_value[0], ref_value[1], ref_value[2]]))
 }
 
 /// The traction condition of a velocity patch left free: p fixes its level.
@@ -153,5 +214,32 @@ boundaryField
         let d = case(U, &P.replace("xmax { type fixedValue; value uniform 0; }", ""));
         let e = read_fluid_bcs(d.path(), &mesh, 1.0).unwrap_err().to_string();
         assert!(e.contains("needs a fixedValue or uniformFixedValue pressure"), "{e}");
+    }
+
+    #[test]
+    fn direction_mixed_fixes_the_components_of_its_value_fraction() {
+        let wall = "zmin { type directionMixed; refValue uniform (0.5 0 0); refGradient uniform (0 0 0); \
+                    valueFraction uniform (1 0 0 1 0 0); value uniform (0.5 0 0); }";
+        let d = case(&U.replace("zmin { type noSlip; }", wall), P);
+        let mesh = HexMesh::structured_box([2, 2, 2], [0.0; 3], [1.0; 3]);
+        let bcs = read_fluid_bcs(d.path(), &mesh, 1.0).unwrap();
+        let bc = &bcs.patches.iter().find(|p| p.patch == "zmin").unwrap().bc;
+        let VelocityBc::Components { fixed, value } = bc else { panic!("{bc:?}") };
+        assert_eq!(*fixed, [true, true, false]);
+        assert_eq!(value[0].eval(0.0).unwrap(), 0.5);
+        // Off-diagonal or fractional fractions and a gradient have no
+        // component form: errors at their line.
+        for (bad, want) in [
+            ("valueFraction uniform (1 0 0 1 0 0)", "valueFraction uniform (1 0.5 0 1 0 0)"),
+            ("valueFraction uniform (1 0 0 1 0 0)", "valueFraction uniform (0.3 0 0 1 0 0)"),
+            ("refGradient uniform (0 0 0)", "refGradient uniform (0 0 1)"),
+            ("valueFraction uniform (1 0 0 1 0 0);", ""),
+            ("refValue uniform (0.5 0 0)", "refValue nonuniform List<vector> 0()"),
+        ] {
+            let d = case(&U.replace("zmin { type noSlip; }", &wall.replace(bad, want)), P);
+            let e = read_fluid_bcs(d.path(), &mesh, 1.0).unwrap_err().to_string();
+            assert!(e.contains("/U:9:") && e.contains("boundaryField/zmin/"), "{want}: {e}");
+            eprintln!("{e}");
+        }
     }
 }

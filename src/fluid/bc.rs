@@ -11,6 +11,7 @@
 //! | `slip` / `zeroGradient`                       | `Slip`                         |
 //! | `zeroGradient` / `fixedValue p0`              | `Pressure(p0)` (kinematic p0 times rho) |
 //! | `zeroGradient` / `fixedValue 0`               | `ZeroTraction`                 |
+//! | `directionMixed` (0/1 diagonal `valueFraction`) / `zeroGradient` | `Components`  |
 //!
 //! The natural condition of the Laplacian form of the viscous term is
 //! `mu du/dn - p n = -p0 n`: exactly OpenFOAM's `zeroGradient` U with a fixed
@@ -49,6 +50,19 @@ pub enum VelocityBc {
     Pressure(TimeFunction),
     /// Do-nothing: `mu du/dn - p n = 0`.
     ZeroTraction,
+    /// Some Cartesian components fixed, `u_i = g_i(t)` for `fixed[i]`, the
+    /// others free with the natural condition `mu du_i/dn - p n_i = 0`
+    /// (OpenFOAM's `directionMixed` with a diagonal 0/1 `valueFraction`;
+    /// 4C's Dirichlet `ONOFF` per component). Where patches meet, a node
+    /// takes NoSlip or Dirichlet when one of its patches has them, else the
+    /// union of the fixed components of its `Components` patches (values
+    /// from the first in patch order) and, for a node also on a slip wall,
+    /// the component normal to that wall fixed to 0 (axis-aligned slip
+    /// walls only).
+    Components {
+        fixed: [bool; 3],
+        value: [TimeFunction; 3],
+    },
 }
 
 impl std::fmt::Debug for VelocityBc {
@@ -60,6 +74,11 @@ impl std::fmt::Debug for VelocityBc {
             VelocityBc::Slip => f.write_str("Slip"),
             VelocityBc::Pressure(p) => f.debug_tuple("Pressure").field(p).finish(),
             VelocityBc::ZeroTraction => f.write_str("ZeroTraction"),
+            VelocityBc::Components { fixed, value } => f
+                .debug_struct("Components")
+                .field("fixed", fixed)
+                .field("value", value)
+                .finish(),
         }
     }
 }
@@ -74,6 +93,14 @@ impl VelocityBc {
     /// expression or table ramp).
     pub fn scaled(u: [f64; 3], f: &TimeFunction) -> Self {
         VelocityBc::Dirichlet(u.map(|c| f.scaled(c)))
+    }
+
+    /// Components `fixed` held at the constants `u` (the others free).
+    pub fn components(fixed: [bool; 3], u: [f64; 3]) -> Self {
+        VelocityBc::Components {
+            fixed,
+            value: u.map(TimeFunction::Constant),
+        }
     }
 
     pub(crate) fn is_traction(&self) -> bool {

@@ -70,6 +70,8 @@ pub enum FluidError {
     MissingBc { patch: String },
     #[error("patch '{patch}' has more than one boundary condition")]
     DuplicateBc { patch: String },
+    #[error("patch '{patch}': {reason}")]
+    UnsupportedBc { patch: String, reason: String },
     #[error("invalid parameter {name} = {value}: {reason}")]
     InvalidParameter {
         name: &'static str,

@@ -27,6 +27,22 @@ pub(super) struct SlipNode {
     normals: Vec<[f64; 3]>,
 }
 
+/// Where the value of a fixed component of a [`PartialNode`] comes from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum ComponentValue {
+    /// Component `i` of the `Components` condition with this index.
+    Bc(usize),
+    /// Zero: the normal of an axis-aligned slip wall through the node.
+    Zero,
+}
+
+/// A node with some velocity components fixed (`Components` patches).
+#[derive(Clone, Debug)]
+struct PartialNode {
+    node: usize,
+    comps: [Option<ComponentValue>; 3],
+}
+
 /// (node, vector) pairs, e.g. nodal integrals of N n.
 type NodalVectors = Vec<(usize, [f64; 3])>;
 
@@ -42,6 +58,8 @@ pub(super) struct Boundary {
     /// Per node: its velocity is Dirichlet data (one of `fixed`).
     dirichlet: Vec<bool>,
     slip: Vec<SlipNode>,
+    /// Nodes with some components fixed, the others free.
+    partial: Vec<PartialNode>,
     /// Per traction BC: (bc index, nodal integrals of N n over its faces).
     traction: Vec<(usize, NodalVectors)>,
     pressure_ref: Option<(usize, f64)>,
@@ -50,8 +68,8 @@ pub(super) struct Boundary {
 impl Boundary {
     /// Checks that every patch has exactly one condition whose time
     /// functions evaluate, then assigns node roles (NoSlip > Dirichlet >
-    /// Slip > traction/free), slip normals, traction weights and the
-    /// pressure reference.
+    /// Components > Slip > traction/free), slip normals, traction weights
+    /// and the pressure reference.
     pub(super) fn new(mesh: &HexMesh, bcs: &FluidBcs) -> Result<Boundary, FluidError> {
         let bc_of_patch = bc_of_patch(mesh, bcs)?;
         let bc_list: Vec<VelocityBc> = bcs.patches.iter().map(|p| p.bc.clone()).collect();
@@ -60,14 +78,19 @@ impl Boundary {
         let fixed: Vec<(usize, usize)> = role
             .iter()
             .enumerate()
-            .filter_map(|(n, r)| r.filter(|(rr, _)| *rr >= 2).map(|(_, b)| (n, b)))
+            .filter_map(|(n, r)| r.filter(|(rr, _)| *rr >= RANK_DIRICHLET).map(|(_, b)| (n, b)))
             .collect();
         let slip = slip_nodes(mesh, &bc_of_patch, &bc_list, &role);
+        let partial = partial_nodes(mesh, &bc_of_patch, &bc_list, &role, bcs)?;
         let traction = traction_weights(mesh, &bc_of_patch, &bc_list);
-        let pressure_ref = pressure_reference(mesh, bcs.pressure_reference, &bc_list)?;
+        let pressure_ref =
+            pressure_reference(mesh, bcs.pressure_reference, &bc_list, &bc_of_patch)?;
         let mut dirichlet = vec![false; mesh.n_points()];
         for &(n, _) in &fixed {
             dirichlet[n] = true;
+        }
+        for p in &partial {
+            dirichlet[p.node] = p.comps.iter().all(|c| c.is_some());
         }
         Ok(Boundary {
             bcs: bc_list,
@@ -75,12 +98,13 @@ impl Boundary {
             fixed,
             dirichlet,
             slip,
+            partial,
             traction,
             pressure_ref,
         })
     }
 
-    /// Per node: whether its velocity is Dirichlet data.
+    /// Per node: whether its whole velocity is Dirichlet data.
     pub(super) fn dirichlet(&self) -> &[bool] {
         &self.dirichlet
     }
@@ -102,6 +126,23 @@ impl Boundary {
                 }
             })?;
             trial[4 * n..4 * n + 3].copy_from_slice(&u);
+        }
+        for p in &self.partial {
+            for (i, c) in p.comps.iter().enumerate() {
+                trial[4 * p.node + i] = match c {
+                    None => continue,
+                    Some(ComponentValue::Zero) => 0.0,
+                    Some(ComponentValue::Bc(b)) => {
+                        let VelocityBc::Components { value, .. } = &self.bcs[*b] else {
+                            unreachable!("a partial node's value comes from a Components condition")
+                        };
+                        value[i].eval(t).map_err(|e| FluidError::TimeFunction {
+                            patch: self.bc_patch[*b].clone(),
+                            source: e,
+                        })?
+                    }
+                };
+            }
         }
         for s in &self.slip {
             let u = &mut trial[4 * s.node..4 * s.node + 3];
@@ -145,6 +186,13 @@ impl Boundary {
                 residual[4 * n + i] = 0.0;
             }
         }
+        for p in &self.partial {
+            for (i, c) in p.comps.iter().enumerate() {
+                if c.is_some() {
+                    residual[4 * p.node + i] = 0.0;
+                }
+            }
+        }
         for s in &self.slip {
             let n = s.node;
             let r: [f64; 3] = [residual[4 * n], residual[4 * n + 1], residual[4 * n + 2]];
@@ -173,6 +221,13 @@ impl Boundary {
         for &(n, _) in &self.fixed {
             for i in 0..3 {
                 set_identity_row(values, diag, 4 * n + i);
+            }
+        }
+        for p in &self.partial {
+            for (i, c) in p.comps.iter().enumerate() {
+                if c.is_some() {
+                    set_identity_row(values, diag, 4 * p.node + i);
+                }
             }
         }
         let mut rows: [Vec<f64>; 3] = Default::default();
@@ -241,6 +296,9 @@ fn check_time_functions(bc_list: &[VelocityBc], bcs: &FluidBcs) -> Result<(), Fl
         let funcs: Vec<&TimeFunction> = match bc {
             VelocityBc::Dirichlet(g) => g.iter().collect(),
             VelocityBc::Pressure(p) => vec![p],
+            VelocityBc::Components { fixed, value } => {
+                (0..3).filter(|&i| fixed[i]).map(|i| &value[i]).collect()
+            }
             _ => vec![],
         };
         for f in funcs {
@@ -253,17 +311,25 @@ fn check_time_functions(bc_list: &[VelocityBc], bcs: &FluidBcs) -> Result<(), Fl
     Ok(())
 }
 
-/// Node roles by priority: NoSlip (3) > Dirichlet (2) > Slip (1) >
-/// traction/free (None), with the index of the deciding condition.
+/// Node ranks: NoSlip > Dirichlet (all components fixed) > Components >
+/// Slip > traction/free (no role).
+const RANK_NOSLIP: u8 = 4;
+const RANK_DIRICHLET: u8 = 3;
+const RANK_COMPONENTS: u8 = 2;
+const RANK_SLIP: u8 = 1;
+
+/// Node roles by rank, with the index of the deciding condition (the first
+/// in patch order among equal ranks).
 fn node_roles(
     mesh: &HexMesh,
     bc_of_patch: &[usize],
     bc_list: &[VelocityBc],
 ) -> Vec<Option<(u8, usize)>> {
     let rank = |bc: &VelocityBc| match bc {
-        VelocityBc::NoSlip => 3,
-        VelocityBc::Dirichlet(_) | VelocityBc::DirichletField(_) => 2,
-        VelocityBc::Slip => 1,
+        VelocityBc::NoSlip => RANK_NOSLIP,
+        VelocityBc::Dirichlet(_) | VelocityBc::DirichletField(_) => RANK_DIRICHLET,
+        VelocityBc::Components { .. } => RANK_COMPONENTS,
+        VelocityBc::Slip => RANK_SLIP,
         _ => 0,
     };
     let mut role: Vec<Option<(u8, usize)>> = vec![None; mesh.n_points()];
@@ -302,7 +368,7 @@ fn slip_nodes(
         for f in &patch.faces {
             let w = face_normal_weights(mesh, &f.nodes);
             for (k, &n) in f.nodes.iter().enumerate() {
-                if matches!(role[n], Some((1, _))) {
+                if matches!(role[n], Some((RANK_SLIP, _))) {
                     face_normals[n].push(w[k]);
                 }
             }
@@ -315,6 +381,74 @@ fn slip_nodes(
         }
     }
     slip
+}
+
+/// Nodes whose rank is Components: the union of the fixed components of
+/// their `Components` patches (the value of the first such patch in patch
+/// order), plus the normal component of a slip wall through the node, which
+/// must be axis-aligned (anything else has no component form).
+fn partial_nodes(
+    mesh: &HexMesh,
+    bc_of_patch: &[usize],
+    bc_list: &[VelocityBc],
+    role: &[Option<(u8, usize)>],
+    bcs: &FluidBcs,
+) -> Result<Vec<PartialNode>, FluidError> {
+    let mut comps: std::collections::BTreeMap<usize, [Option<ComponentValue>; 3]> =
+        Default::default();
+    for (pi, patch) in mesh.patches.iter().enumerate() {
+        let bi = bc_of_patch[pi];
+        let VelocityBc::Components { fixed, .. } = &bc_list[bi] else {
+            continue;
+        };
+        for f in &patch.faces {
+            for &n in &f.nodes {
+                if !matches!(role[n], Some((RANK_COMPONENTS, _))) {
+                    continue;
+                }
+                let c = comps.entry(n).or_insert([None; 3]);
+                for i in 0..3 {
+                    if fixed[i] && c[i].is_none() {
+                        c[i] = Some(ComponentValue::Bc(bi));
+                    }
+                }
+            }
+        }
+    }
+    for (pi, patch) in mesh.patches.iter().enumerate() {
+        if !matches!(bc_list[bc_of_patch[pi]], VelocityBc::Slip) {
+            continue;
+        }
+        for f in &patch.faces {
+            let w = face_normal_weights(mesh, &f.nodes);
+            for (k, &n) in f.nodes.iter().enumerate() {
+                let Some(c) = comps.get_mut(&n) else { continue };
+                let a = Vector3::from(w[k]);
+                let axis = a.iamax();
+                if a[axis].abs() < (1.0 - 1e-9) * a.norm() {
+                    let other = role[n].map_or(0, |(_, b)| b);
+                    return Err(FluidError::UnsupportedBc {
+                        patch: bcs.patches[bc_of_patch[pi]].patch.clone(),
+                        reason: format!(
+                            "this slip wall meets the component-wise condition of patch '{}' at node {n}, and its normal \
+                             ({:.3}, {:.3}, {:.3}) is not along an axis: a node can fix Cartesian components only",
+                            bcs.patches[other].patch,
+                            a.x / a.norm(),
+                            a.y / a.norm(),
+                            a.z / a.norm()
+                        ),
+                    });
+                }
+                if c[axis].is_none() {
+                    c[axis] = Some(ComponentValue::Zero);
+                }
+            }
+        }
+    }
+    Ok(comps
+        .into_iter()
+        .map(|(node, comps)| PartialNode { node, comps })
+        .collect())
 }
 
 /// Traction patches: nodal integrals of N n.
@@ -345,13 +479,29 @@ fn traction_weights(
 }
 
 /// The pinned pressure (node, value): none with a traction boundary under
-/// `Auto`, else the first node of the first boundary face.
+/// `Auto` (a `Components` patch that leaves a component along a face
+/// normal free is one: its natural condition holds `-p n_i`), else the
+/// first node of the first boundary face.
 fn pressure_reference(
     mesh: &HexMesh,
     reference: PressureReference,
     bc_list: &[VelocityBc],
+    bc_of_patch: &[usize],
 ) -> Result<Option<(usize, f64)>, FluidError> {
-    let has_traction = bc_list.iter().any(|b| b.is_traction());
+    let free_normal = |pi: usize| {
+        let VelocityBc::Components { fixed, .. } = &bc_list[bc_of_patch[pi]] else {
+            return false;
+        };
+        mesh.patches[pi].faces.iter().any(|f| {
+            let a: Vector3<f64> = face_normal_weights(mesh, &f.nodes)
+                .iter()
+                .map(|v| Vector3::from(*v))
+                .sum();
+            (0..3).any(|i| !fixed[i] && a[i].abs() > 1e-3 * a.norm())
+        })
+    };
+    let has_traction =
+        bc_list.iter().any(|b| b.is_traction()) || (0..mesh.patches.len()).any(free_normal);
     Ok(match reference {
         PressureReference::Free => None,
         PressureReference::Node { node, value } => {
