@@ -1,6 +1,6 @@
 //! Cheap versions of `fbi verify penalty-obstacle` and `penalty-fiber`:
 //! the penalty constraint converges like 1/eps, the penalty force
-//! converges, the 4C tip-node check holds, the fibre lags the flow by
+//! converges, the fibre lags the flow by
 //! rho A u' / eps.
 
 use fbi::coupling::config::BeamForceWeighting;
@@ -17,14 +17,6 @@ fn obstacle_violation_falls_like_one_over_eps_and_the_force_converges() {
     let v: Vec<f64> = sweep.iter().map(|p| p.violation).collect();
     assert!((log_slope(&eps, &v) + 1.0).abs() < 0.05, "{sweep:?}");
     assert!(sweep.iter().all(|p| p.force_total > 0.0));
-}
-
-#[test]
-fn fourc_reference_pins_the_tip_node() {
-    let f = fourc_reference().unwrap();
-    assert!(f.u_tip_norm <= 1e-12, "{f:?}");
-    // The fluid does move elsewhere (the check is not vacuous).
-    assert!(f.max_u > 0.01, "{f:?}");
 }
 
 #[test]

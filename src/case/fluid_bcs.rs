@@ -31,6 +31,57 @@ pub fn read_fluid_bcs(time_dir: &Path, mesh: &HexMesh, rho: f64) -> Result<Fluid
     Ok(bcs)
 }
 
+/// The initial state from `<time_dir>/U` and `<time_dir>/p`'s
+/// `internalField`, as the native solver's unknowns (u, v, w, p per node).
+/// Uniform values hold at every node, boundary nodes included: the first
+/// step then starts from this field as given, and its explicit half
+/// (theta < 1) is evaluated with it. A per-cell (`nonuniform`) field is
+/// averaged onto each node over the cells that share it. OpenFOAM's
+/// kinematic pressure is multiplied by `rho`.
+pub fn read_initial_state(time_dir: &Path, mesh: &HexMesh, rho: f64) -> Result<Vec<f64>, FoamError> {
+    let u: VolField<[f64; 3]> = read_vol_field(time_dir.join("U"))?;
+    let p: VolField<f64> = read_vol_field(time_dir.join("p"))?;
+    u.check_sizes(mesh.n_cells(), &[])?;
+    p.check_sizes(mesh.n_cells(), &[])?;
+    let nodal_u = cell_to_node(mesh, &u.internal);
+    let nodal_p = cell_to_node(mesh, &p.internal);
+    let mut dofs = vec![0.0; 4 * mesh.n_points()];
+    for n in 0..mesh.n_points() {
+        dofs[4 * n..4 * n + 3].copy_from_slice(&nodal_u[n]);
+        dofs[4 * n + 3] = rho * nodal_p[n];
+    }
+    Ok(dofs)
+}
+
+/// Cell values onto the nodes: a uniform value everywhere, per-cell values
+/// averaged over the cells around each node.
+fn cell_to_node<T: crate::foam::field::FieldValue>(mesh: &HexMesh, data: &FieldData<T>) -> Vec<T> {
+    match data {
+        FieldData::Uniform(v) => vec![*v; mesh.n_points()],
+        FieldData::Nonuniform(cells) => {
+            let nc = T::NCOMP;
+            let mut sum = vec![0.0; nc * mesh.n_points()];
+            let mut count = vec![0usize; mesh.n_points()];
+            for (cell, v) in mesh.cells.iter().zip(cells) {
+                let c = v.components();
+                for &n in cell {
+                    count[n] += 1;
+                    for k in 0..nc {
+                        sum[nc * n + k] += c[k];
+                    }
+                }
+            }
+            (0..mesh.n_points())
+                .map(|n| {
+                    let m = count[n].max(1) as f64;
+                    let c: Vec<f64> = (0..nc).map(|k| sum[nc * n + k] / m).collect();
+                    T::from_components(&c)
+                })
+                .collect()
+        }
+    }
+}
+
 fn key(p: &str) -> String {
     format!("boundaryField/{p}")
 }

@@ -350,6 +350,12 @@ fn run_task(kind: &str, tasks: &[Task], name: &str, json: bool) -> anyhow::Resul
         for t in tasks {
             println!("{:24} {}", t.name, t.about);
         }
+        if kind == "verify" {
+            println!("\n4C's FBI regression tests (4C-multiphysics/4C tests/input_files/):");
+            for (test, what) in crate::verify::coupling::FOURC_TESTS {
+                println!("  {test:32} {what}");
+            }
+        }
         return Ok(0);
     }
     let Some(task) = tasks.iter().find(|t| t.name == name) else {

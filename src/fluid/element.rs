@@ -77,6 +77,39 @@ pub(crate) struct KernelParams {
     /// The convective term rho (u . grad) u (else unsteady Stokes: the
     /// equations are linear, SUPG vanishes and tau uses |u| = 0).
     pub convection: bool,
+    /// The element length tau sees, as a factor on the volume-equivalent
+    /// diameter (1, the default; [`ElementLength::factor`]).
+    pub h_factor: f64,
+    /// The conservative convective form rho div(u u) = rho (u.grad)u +
+    /// rho u div u instead of the convective rho (u.grad)u, in the Galerkin
+    /// and the strong residual: the two differ by the discrete divergence,
+    /// which PSPG leaves nonzero. (4C's `CONVFORM conservative` names the
+    /// same form; on 4C's two-way obstacle test this one does not move fbi
+    /// towards 4C's values: `fbi verify 4c-twoway-obstacle`.)
+    pub conservative: bool,
+}
+
+/// The element length h in tau (4C's `CHARELELENGTH_PC`): the diameter
+/// of the sphere of the element's volume, `(6 V / pi)^(1/3)` (4C's
+/// default `volume_equivalent_diameter`, fbi's), or the cube root of the
+/// volume, `V^(1/3)` (4C's `root_of_volume`, what its FBI tests use; on a
+/// cube also the stream length of a flow along an edge). The two differ
+/// by the constant factor `(pi / 6)^(1/3) = 0.806`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ElementLength {
+    #[default]
+    VolumeEquivalentDiameter,
+    RootOfVolume,
+}
+
+impl ElementLength {
+    /// The factor on the volume-equivalent diameter.
+    pub fn factor(self) -> f64 {
+        match self {
+            ElementLength::VolumeEquivalentDiameter => 1.0,
+            ElementLength::RootOfVolume => (std::f64::consts::PI / 6.0).cbrt(),
+        }
+    }
 }
 
 impl KernelParams {
@@ -350,7 +383,7 @@ pub(crate) fn element_kernel_with(
         static N: [[f64; 8]; 8] = gauss_shape_values();
     }
     let shape = N.with(|n| *n);
-    let h = geo.h;
+    let h = geo.h * p.h_factor;
     let sigma_tau = p.sigma_tau();
     let (rho, mu, th) = (p.rho, p.mu, p.theta);
     let rdt = rho * p.inv_dt;
@@ -394,8 +427,12 @@ pub(crate) fn element_kernel_with(
         let mut gal = [0.0; 3];
         let mut rm = [0.0; 3];
         for i in 0..3 {
-            let conv = cv * rho * (gu[i][0] * u[0] + gu[i][1] * u[1] + gu[i][2] * u[2]);
-            let conv_o = cv * rho * (guo[i][0] * uo[0] + guo[i][1] * uo[1] + guo[i][2] * uo[2]);
+            let mut conv = cv * rho * (gu[i][0] * u[0] + gu[i][1] * u[1] + gu[i][2] * u[2]);
+            let mut conv_o = cv * rho * (guo[i][0] * uo[0] + guo[i][1] * uo[1] + guo[i][2] * uo[2]);
+            if p.conservative {
+                conv += cv * rho * u[i] * (gu[0][0] + gu[1][1] + gu[2][2]);
+                conv_o += cv * rho * uo[i] * (guo[0][0] + guo[1][1] + guo[2][2]);
+            }
             gal[i] = rdt * (u[i] - uo[i]) + th * (conv - f[i]) + (1.0 - th) * (conv_o - fo[i]);
             rm[i] = gal[i] + gp[i];
         }
@@ -448,13 +485,25 @@ pub(crate) fn element_kernel_with(
             // dRM_i/du_bj = mb delta_ij + (Newton) tr N_b G_ij
             let mb = rdt * n[bn] + tr * adv[bn];
             let gb = if newton { tr * n[bn] } else { 0.0 };
+            // The conservative form's tr (N_b div u delta_ij + u_i dN_b/dx_j)
+            // (its second part with Newton only).
+            let cons = |i: usize, j: usize| -> f64 {
+                if !(p.conservative && p.convection) {
+                    return 0.0;
+                }
+                let mut c = if newton { tr * u[i] * dx[bn][j] } else { 0.0 };
+                if i == j {
+                    c += tr * n[bn] * div;
+                }
+                c
+            };
             for an in 0..8 {
                 let lap = dx[an][0] * dx[bn][0] + dx[an][1] * dx[bn][1] + dx[an][2] * dx[bn][2];
                 let sa = tau_m_supg * adv[an];
                 for i in 0..3 {
                     let row = &mut k[4 * an + i];
                     for j in 0..3 {
-                        let d_ij = gb * gu[i][j] + if i == j { mb } else { 0.0 };
+                        let d_ij = gb * gu[i][j] + if i == j { mb } else { 0.0 } + cons(i, j);
                         let mut v = n[an] * d_ij + sa * d_ij + tau_c * dx[an][i] * dx[bn][j];
                         if i == j {
                             v += th * mu * lap;
@@ -470,7 +519,7 @@ pub(crate) fn element_kernel_with(
                 for j in 0..3 {
                     let mut s = dx[an][j] * mb;
                     for i in 0..3 {
-                        s += dx[an][i] * gb * gu[i][j];
+                        s += dx[an][i] * (gb * gu[i][j] + cons(i, j));
                     }
                     row[4 * bn + j] += w * (n[an] * dx[bn][j] + tau_p * s);
                 }
@@ -534,6 +583,8 @@ mod tests {
             tau_time,
             newton: true,
             convection: true,
+            h_factor: 1.0,
+            conservative: false,
         }
     }
 
@@ -600,6 +651,8 @@ mod tests {
                 tau_time,
                 newton: true,
                 convection: true,
+                h_factor: 1.0,
+            conservative: false,
             };
             let mut r = [0.0; 32];
             element_kernel(&p, &e, &mut r, None);
@@ -628,6 +681,8 @@ mod tests {
             tau_time: TauTime::WithDt,
             newton: true,
             convection: true,
+            h_factor: 1.0,
+            conservative: false,
         };
         let (worst, row, col) = worst_fd_difference(&p, 0..32);
         assert!(worst < 1e-7, "row {row} col {col}: {worst:e}");
@@ -643,6 +698,40 @@ mod tests {
             let (worst, row, col) = worst_fd_difference(&p, 0..32);
             assert!(worst < 1e-7, "{tau_time:?}: row {row} col {col}: {worst:e}");
         }
+    }
+
+    /// The conservative convective form: its Jacobian matches the
+    /// difference quotients too, and its residual differs from the
+    /// convective form's by rho u div u only (zero for a divergence-free
+    /// linear field).
+    #[test]
+    fn conservative_form_jacobian_and_residual() {
+        let p = KernelParams {
+            conservative: true,
+            ..convective_params(TauTime::WithDt)
+        };
+        let (worst, row, col) = worst_fd_difference(&p, 0..32);
+        assert!(worst < 1e-7, "row {row} col {col}: {worst:e}");
+        // u = (y, z, x) is divergence-free: both forms agree to round-off.
+        let mut e = sample_element();
+        for l in 0..8 {
+            let x = e.x[l];
+            e.q[l] = [x[1], x[2], x[0], 0.0];
+            e.u_old[l] = [x[1], x[2], x[0]];
+        }
+        let (mut a, mut b) = ([0.0; 32], [0.0; 32]);
+        element_kernel(&p, &e, &mut a, None);
+        element_kernel(&convective_params(TauTime::WithDt), &e, &mut b, None);
+        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(d < 1e-13, "{d:e}");
+        // A compressive field u = (x, 0, 0) is not: they differ.
+        for l in 0..8 {
+            e.q[l] = [e.x[l][0], 0.0, 0.0, 0.0];
+        }
+        element_kernel(&p, &e, &mut a, None);
+        element_kernel(&convective_params(TauTime::WithDt), &e, &mut b, None);
+        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(d > 1e-3, "{d:e}");
     }
 
     #[test]

@@ -128,7 +128,7 @@ fn residual_body(p: &KernelParams, d: &LaneData, geo: [&ElementGeometry; LANES],
             } else {
                 0.0
             };
-            let (tm, tc) = tau(rho, mu, sigma_tau, geo[k].h, speed);
+            let (tm, tc) = tau(rho, mu, sigma_tau, geo[k].h * p.h_factor, speed);
             tau_m_supg[k] = if p.supg { tm } else { 0.0 };
             tau_p[k] = if p.pspg { tm / rho } else { 0.0 };
             tau_c[k] = if p.grad_div { tc } else { 0.0 };
@@ -247,6 +247,8 @@ mod tests {
                 tau_time,
                 newton: true,
                 convection,
+                h_factor: if convection { 1.0 } else { 0.806 },
+                conservative: false,
             };
             let mut lanes = [[0.0; LANES]; 32];
             residual_lanes(&p, &d, [&geos[0], &geos[1], &geos[2], &geos[3]], &mut lanes);

@@ -50,7 +50,7 @@ pub mod solver;
 mod sparse;
 
 pub use bc::{FluidBcs, PatchBc, PressureReference, TimeFunction, TimeFunctionError, VelocityBc};
-pub use element::{tau, TauTime};
+pub use element::{tau, ElementLength, TauTime};
 pub use linear::{
     BlockPreconditioner, LinearError, LinearSolverKind, SchurDiagonalChoice, VelocityBlockSolver,
     DEFAULT_BLOCK_FGMRES, DEFAULT_GMRES,

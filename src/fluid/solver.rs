@@ -30,7 +30,7 @@ use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::bc::FluidBcs;
-use super::element::{element_kernel_with, gauss_points, ElementData, Geometry, KernelParams, TauTime};
+use super::element::{element_kernel_with, gauss_points, ElementData, ElementLength, Geometry, KernelParams, TauTime};
 use super::lanes::{residual_lanes, LaneData, LANES};
 use super::linear::{BlockPreconditioner, LinearSolver, LinearSolverKind, LinearStats};
 use super::sparse::{Pattern, SharedMut, NDOF};
@@ -79,6 +79,8 @@ pub struct Stabilisation {
     pub grad_div: bool,
     /// Whether the time step enters tau_M.
     pub tau_time: TauTime,
+    /// The element length in tau.
+    pub length: ElementLength,
 }
 
 impl Default for Stabilisation {
@@ -88,6 +90,7 @@ impl Default for Stabilisation {
             pspg: true,
             grad_div: true,
             tau_time: TauTime::WithDt,
+            length: ElementLength::VolumeEquivalentDiameter,
         }
     }
 }
@@ -236,6 +239,9 @@ pub struct FluidParams {
     /// must be linear in the fluid unknowns, as the penalty terms are;
     /// [`NewtonParams::fixed_iterations`] `Some(k)` asks for k solves).
     pub convection: bool,
+    /// The conservative convective form rho div(u u) (4C's `CONVFORM
+    /// conservative`); default false, the convective form rho (u.grad)u.
+    pub conservative: bool,
     pub stabilisation: Stabilisation,
     pub newton: NewtonParams,
     /// Linear solver; `Auto` picks LU for small and block-preconditioned
@@ -255,6 +261,7 @@ impl Default for FluidParams {
             steady: false,
             body_force: BodyForce::None,
             convection: true,
+            conservative: false,
             stabilisation: Stabilisation::default(),
             newton: NewtonParams::default(),
             linear: LinearSolverKind::Auto,
@@ -992,6 +999,8 @@ impl FluidSolver {
             tau_time: s.tau_time,
             newton: true,
             convection: self.params.convection,
+            h_factor: s.length.factor(),
+            conservative: self.params.conservative,
         }
     }
 
@@ -1323,9 +1332,10 @@ impl FluidSolver {
                 f_old,
             }
         };
-        if !jacobian {
+        if !jacobian && !kp.conservative {
             // The residual alone: LANES cells per kernel call (bit-identical
-            // to the scalar kernel, see `lanes`).
+            // to the scalar kernel, see `lanes`; the lanes have the
+            // convective form only).
             for colour in &pat.colours {
                 colour.par_chunks(LANES).for_each(|group| {
                     let mut d = LaneData::zero();

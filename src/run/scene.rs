@@ -17,7 +17,7 @@ use anyhow::Context;
 
 use crate::beam::config::{Analysis, BeamModel};
 use crate::case::beams::{BeamCase, BeamOutputConfig, FluidKind};
-use crate::case::{read_beam_case, read_fluid_bcs, read_theta, Control, Transport};
+use crate::case::{read_beam_case, read_fluid_bcs, read_initial_state, read_theta, Control, Transport};
 use crate::coupling::config::CouplingConfig;
 use crate::coupling::{Coupler, CouplerParams, CouplingStepper, ProjectParams};
 use crate::fluid::{FluidParams, FluidSolver};
@@ -112,7 +112,8 @@ pub fn load_mesh(case: &Path) -> anyhow::Result<HexMesh> {
 
 /// The native fluid of a case on `mesh`: controlDict (with `end_time`
 /// overriding endTime), theta from fvSchemes, rho and nu from
-/// transportProperties, BCs from the start time's `U` and `p`.
+/// transportProperties, BCs and the initial field (`internalField`) from
+/// the start time's `U` and `p`.
 pub fn build_fluid(
     case: &Path,
     mesh: HexMesh,
@@ -143,12 +144,12 @@ pub fn build_fluid(
         ..Default::default()
     };
     crate::fluid::NativeFluidSettings::read(case)?.apply(&mut params);
+    let initial = read_initial_state(&start_dir, &mesh, transport.rho)?;
     let mut solver = FluidSolver::new(mesh, params, bcs)?;
-    if control.start_time != 0.0 {
-        let mut st = solver.state().clone();
-        st.time = control.start_time;
-        solver.restore(st)?;
-    }
+    let mut st = solver.state().clone();
+    st.time = control.start_time;
+    st.dofs = initial;
+    solver.restore(st)?;
     Ok(FluidScene { solver, control })
 }
 

@@ -43,6 +43,26 @@ pub fn tasks() -> Vec<Task> {
         run: coupling::penalty_fiber,
     });
     v.push(Task {
+        name: "4c-fluid-obstacle",
+        about: "coupling: 4C's fbi_fluid_obstacle (beamToFluid, eps 1e13): fluid velocity at the beam tip node",
+        run: coupling::fourc_fluid_obstacle,
+    });
+    v.push(Task {
+        name: "4c-twoway-obstacle",
+        about: "coupling: 4C's fbi_twoway_obstacle (two-way, eps 10): fluid velocity and beam tip displacement",
+        run: coupling::fourc_twoway_obstacle,
+    });
+    v.push(Task {
+        name: "4c-reissnerbeam-solidcoupling",
+        about: "coupling: 4C's fbi_reissnerbeam_solidcoupling (fluidToBeam, SR beam, CN impulsive start)",
+        run: coupling::fourc_reissnerbeam_solidcoupling,
+    });
+    v.push(Task {
+        name: "4c-mortar-solidcoupling",
+        about: "coupling: 4C's fbi_mortar_solidcoupling (as GPTS: equal forces in a uniform stream)",
+        run: coupling::fourc_mortar_solidcoupling,
+    });
+    v.push(Task {
         name: "lattice-segments",
         about: "coupling: paper-sized rotating lattice (1,200 elements, 114,688 hexes), segments per step over a quarter turn",
         run: coupling::lattice_segments,

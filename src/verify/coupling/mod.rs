@@ -5,10 +5,12 @@
 //! [`crate::verify::cases`]. The coupling-cost benchmark lives in
 //! [`crate::bench::scenes`].
 
+mod fourc;
 mod lattice_segments;
 mod penalty_fiber;
 mod penalty_obstacle;
 
+pub use fourc::*;
 pub use lattice_segments::*;
 pub use penalty_fiber::*;
 pub use penalty_obstacle::*;

@@ -6,15 +6,11 @@
 //! up to g = f / eps with a force f that tends to the Lagrange multiplier of
 //! the exact constraint.
 //! Reference: the penalty limit: the violation ||g|| falls like 1/eps and the
-//! force eps ||g|| converges; and the reference check of 4C (the open-source
-//! successor of the paper's code), [`fourc_reference`]: on a 12 x 4 x 4
-//! channel with a clamped beam ending at a mesh node, eps = 1e13 pins the
-//! fluid velocity at that node to zero.
+//! force eps ||g|| converges. (4C's own check of this constraint is
+//! `fbi verify 4c-fluid-obstacle`, [`super::fourc_fluid_obstacle`].)
 //! Checked ([`obstacle_report`]): log-log slope of the violation within 0.05
 //! of -1, penalty force norm and net force changing < 1 % between the two
-//! largest eps; |u| <= 1e-12 at the 4C node.
-
-use std::path::Path;
+//! largest eps.
 
 use anyhow::Context;
 use nalgebra::Vector3;
@@ -25,7 +21,7 @@ use crate::beam::system::{BeamSpec, ElementType};
 use crate::beam::BeamSystem;
 use crate::coupling::coupler::{Coupler, CouplerParams};
 use crate::fluid::{
-    CouplingTerms, FluidBcs, FluidParams, FluidSolver, HookContext, LinearSolverKind, TimeFunction,
+    CouplingTerms, FluidBcs, FluidParams, FluidSolver, HookContext, LinearSolverKind,
     VelocityBc,
 };
 use crate::mesh::locate::CellBins;
@@ -112,96 +108,12 @@ pub fn obstacle_sweep(
     Ok(out)
 }
 
-/// The outcome of the 4C reference check.
-#[derive(Clone, Debug, Serialize)]
-pub struct FourCResult {
-    /// Fluid velocity at the mesh node at the beam tip (0, 0, 0) after 2 steps.
-    pub u_tip: [f64; 3],
-    pub u_tip_norm: f64,
-    /// Largest velocity in the channel (for scale).
-    pub max_u: f64,
-    pub violation: f64,
-    /// Newton residual histories of the two steps.
-    pub residuals: Vec<Vec<f64>>,
-}
-
-/// The 4C check: 12 x 4 x 4 hex8 channel [-1.5, 1.5] x [-0.5, 0.5]^2,
-/// mu = 0.004, rho = 1, inflow 0.1 ramped by 0.5 (1 - cos(200 pi t)) until
-/// t = 0.005 at x = -1.5, zero traction at x = 1.5, slip on the four side
-/// walls (the reference does not state them), theta = 1, dt = 1e-3, two
-/// steps; a beam clamped at rest from (0, -0.5, 0) to (0, 0, 0) in 5
-/// torsion-free elements, eps = 1e13, beamToFluid.
-pub fn fourc_reference() -> anyhow::Result<FourCResult> {
-    let mesh = HexMesh::structured_box([12, 4, 4], [-1.5, -0.5, -0.5], [1.5, 0.5, 0.5]);
-    let ramp = TimeFunction::Ramp {
-        kind: crate::function::RampKind::HalfCosine,
-        start: 0.0,
-        duration: 0.005,
-    };
-    let bcs = FluidBcs::default()
-        .with("xmin", VelocityBc::scaled([0.1, 0.0, 0.0], &ramp))
-        .with("xmax", VelocityBc::ZeroTraction)
-        .with("ymin", VelocityBc::Slip)
-        .with("ymax", VelocityBc::Slip)
-        .with("zmin", VelocityBc::Slip)
-        .with("zmax", VelocityBc::Slip);
-    let params = FluidParams {
-        rho: 1.0,
-        mu: 0.004,
-        theta: 1.0,
-        linear: LinearSolverKind::Direct,
-        ..Default::default()
-    };
-    let mut fluid = FluidSolver::new(mesh.clone(), params, bcs)?;
-    let text = "beams { beam { element TF; geometry { type line; start (0 -0.5 0); end (0 0 0); elements 5; } \
-                material { E 1e7; rho 1; } section { radius 0.01; } dirichlet ( { node start; dofs (clamp); } ); } } \
-                analysis { type dynamic; dt 1e-3; endTime 2e-3; } coupling { algorithm beamToFluid; penalty 1e13; }";
-    let file = Path::new("fourc/constant/beamProperties");
-    let bc = crate::case::beams::parse_beam_case(crate::foam::parse_str(text, file)?.body, file)?;
-    let mut beams = bc.model()?;
-    let config = bc.coupling.clone().context("coupling")?;
-    let bins = CellBins::new(&mesh)?;
-    let mut coupler = Coupler::new(&beams.system, &[], config.penalty, CouplerParams::default())?;
-    let mut alg = crate::coupling::algorithm::CouplingStepper::new(config);
-    let mut residuals = Vec::new();
-    let mut violation = 0.0;
-    for _ in 0..2 {
-        let r = alg.step(&mut fluid, &mut beams, &mut coupler, &bins, 1e-3)?;
-        residuals.push(r.fluid.map(|f| f.residuals).unwrap_or_default());
-        violation = r.constraint.violation;
-    }
-    let tip = mesh
-        .points
-        .iter()
-        .position(|p| p.coords.norm() < 1e-12)
-        .context("no mesh node at (0, 0, 0)")?;
-    let u = fluid.velocity(tip);
-    Ok(FourCResult {
-        u_tip: [u.x, u.y, u.z],
-        u_tip_norm: u.norm(),
-        max_u: fluid
-            .velocities()
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, f64::max),
-        violation,
-        residuals,
-    })
-}
-
 /// `fbi verify penalty-obstacle`.
 pub fn penalty_obstacle() -> anyhow::Result<Report> {
     let eps = [1e2, 1e3, 1e4, 1e5, 1e6];
     let sweep = obstacle_sweep([24, 8, 8], 8, &eps)?;
     let mut r = obstacle_report("penalty-obstacle", &sweep);
-    let f = fourc_reference()?;
-    r.check(Check::at_most(
-        "4C check: |u| at the beam tip node, eps = 1e13",
-        f.u_tip_norm,
-        1e-12,
-    ));
     r.detail("mesh", "24 x 8 x 8, h = 1/8; beam of 8 TF elements");
-    r.detail("fourc", &f);
     Ok(r)
 }
 
