@@ -3,6 +3,8 @@
 //! keep their momentum equation with the natural condition, and where
 //! patches meet the node takes the documented union.
 
+mod common;
+
 use fbi::fluid::{FluidBcs, FluidError, FluidParams, FluidSolver, NewtonParams, VelocityBc};
 use fbi::mesh::HexMesh;
 use nalgebra::Vector3;
@@ -156,4 +158,51 @@ fn components_meet_slip_walls_by_the_documented_rule() {
         }
         other => panic!("{:?}", other.map(|_| ())),
     }
+}
+
+/// The same `0/U` on both fluid paths: walls written as OpenFOAM's
+/// `directionMixed` fixing v and w (4C's channel walls) run natively and in
+/// pimpleFoam with the beam sidecar; on both the walls hold u_y = u_z = 0
+/// and let u_x slide (nonzero there), and the obstacle has a drag on both
+/// (their sizes differ as the two paths' penalties do at h = 1/4: 0.10
+/// and 0.68 at t = 0.1, see `fbi compare`).
+#[test]
+fn direction_mixed_walls_run_on_both_paths() {
+    let (_t, case) = common::copy_case(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/obstacle-small"),
+    );
+    let u = case.join("0/U");
+    let text = std::fs::read_to_string(&u).unwrap().replace(
+        "walls  { type slip; }",
+        "walls  { type directionMixed; refValue uniform (0 0 0); refGradient uniform (0 0 0); \
+         valueFraction uniform (0 0 0 1 0 1); value uniform (0 0 0); }",
+    );
+    std::fs::write(&u, text).unwrap();
+    common::set_control(&case, "endTime", "0.1");
+    common::fbi_run_ok(&case, &[]);
+    let native = common::MonitorCsv::read(&case).column("force_x");
+    let drag_native = *native.last().unwrap();
+    assert!(drag_native > 0.0, "{native:?}");
+    if !common::have_adapter("direction_mixed_walls_run_on_both_paths") {
+        return;
+    }
+    common::fbi_run_ok(&case, &["--fluid", "openfoam"]);
+    let m = fbi::output::MonitorTable::read(&case.join("fbi/openfoam/monitor.csv")).unwrap();
+    let drag_foam = *m.column("force_x").unwrap().last().unwrap();
+    eprintln!("drag at t = 0.1: native {drag_native:.4e}, OpenFOAM {drag_foam:.4e}");
+    assert!(drag_foam > 0.0, "{drag_foam}");
+    let field: fbi::foam::field::VolField<[f64; 3]> =
+        fbi::foam::field::read_vol_field(case.join("0.1/U")).unwrap();
+    let walls = field.patch("walls").unwrap();
+    let values = match walls.value.as_ref().unwrap() {
+        fbi::foam::field::FieldData::Nonuniform(v) => v.clone(),
+        fbi::foam::field::FieldData::Uniform(v) => vec![*v],
+    };
+    let max_yz = values
+        .iter()
+        .map(|v| v[1].abs().max(v[2].abs()))
+        .fold(0.0, f64::max);
+    let max_x = values.iter().map(|v| v[0].abs()).fold(0.0, f64::max);
+    eprintln!("OpenFOAM walls at t = 0.1: max |u_x| {max_x:.3e}, max |u_y|, |u_z| {max_yz:.1e}");
+    assert!(max_yz < 1e-12 && max_x > 0.1, "{max_x} {max_yz}");
 }
