@@ -26,7 +26,7 @@
 //! which the beams extend most, 1/12 of the domain length downstream of
 //! the beams. For the obstacle channel these are (0..3, 0.25, 0.5) and
 //! (1.75, 0..1, 0.5). An SVG plot of u_x on both lines at the last common
-//! time goes to `CASE/fbi/compare.svg`.
+//! time goes to `CASE/fbi/compare.svg` (and `compare.png`).
 //!
 //! # Why the paths differ
 //!
@@ -1073,48 +1073,30 @@ fn plot(
     profiles: &[Vec<(f64, f64, f64)>],
     time: f64,
 ) -> anyhow::Result<()> {
-    use plotters::prelude::*;
-    let root = SVGBackend::new(path, (900, 360 * lines.len() as u32)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let panels = root.split_evenly((lines.len(), 1));
-    for ((panel, line), prof) in panels.iter().zip(lines).zip(profiles) {
-        let smax = prof.last().map_or(1.0, |p| p.0).max(1e-12);
-        let (lo, hi) = prof
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p.1).min(p.2), hi.max(p.1).max(p.2))
-            });
-        let pad = 0.05 * (hi - lo).max(1e-6);
-        let caption = format!(
-            "u_x at t = {time} on {} ({:.3} {:.3} {:.3}) -> ({:.3} {:.3} {:.3})",
-            line.name, line.a[0], line.a[1], line.a[2], line.b[0], line.b[1], line.b[2]
-        );
-        let mut chart = ChartBuilder::on(panel)
-            .caption(caption, ("sans-serif", 16))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..smax, (lo - pad)..(hi + pad))?;
-        chart
-            .configure_mesh()
-            .x_desc("distance along the line (m)")
-            .y_desc("u_x (m/s)")
-            .draw()?;
-        chart
-            .draw_series(LineSeries::new(prof.iter().map(|p| (p.0, p.1)), &BLUE))?
-            .label("native (Q1 FEM)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-        chart
-            .draw_series(LineSeries::new(prof.iter().map(|p| (p.0, p.2)), &RED))?
-            .label("OpenFOAM (cells -> points)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE)
-            .draw()?;
-    }
-    root.present()?;
+    use crate::output::plot::{Colour, Figure, Layout, Panel, Series};
+    let panels = lines
+        .iter()
+        .zip(profiles)
+        .map(|(line, prof)| {
+            let caption = format!(
+                "u_x at t = {time} on {} ({:.3} {:.3} {:.3}) -> ({:.3} {:.3} {:.3})",
+                line.name, line.a[0], line.a[1], line.a[2], line.b[0], line.b[1], line.b[2]
+            );
+            Panel::xy(caption, "distance along the line (m)", "u_x (m/s)")
+                .series(Series::new(prof.iter().map(|p| (p.0, p.1)).collect(), Colour::BLUE).label("native (Q1 FEM)"))
+                .series(
+                    Series::new(prof.iter().map(|p| (p.0, p.2)).collect(), Colour::RED)
+                        .label("OpenFOAM (cells -> points)"),
+                )
+        })
+        .collect();
+    let layout = Layout {
+        margin: 12,
+        x_label_area: 36,
+        y_label_area: 56,
+        caption: 16,
+    };
+    Figure::stacked(panels, 900, 360).layout(layout).write(path)?;
     Ok(())
 }
 

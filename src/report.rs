@@ -9,8 +9,17 @@
 //! Benchmarks that measure rows of figures (one row per mesh, solver,
 //! path) keep them in a [`Table`]: the same rows go to the report (as
 //! column/row arrays), to a CSV file and to the human-readable output.
+//!
+//! A study (rates, fronts, penalty convergence, sweeps) adds its figures
+//! with [`Report::plot`]; the one place that prints the JSON (the CLI's
+//! task runner) writes them with [`Report::write_plots`]: each figure as
+//! SVG and PNG, and the report's JSON as `NAME.json` beside them.
+
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
+
+use crate::output::plot::{Figure, PlotError};
 
 /// How a measured value is compared against its limit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -75,6 +84,33 @@ pub struct Report {
     /// Tables of measured rows (absent from the JSON when there are none).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub tables: Vec<Table>,
+    /// Figures, written by [`Report::write_plots`] (in the JSON: their
+    /// paths; absent when there are none).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub plots: Vec<Plot>,
+}
+
+/// A figure of a report and where it goes: `svg`, and the PNG beside it.
+#[derive(Clone, Debug)]
+pub struct Plot {
+    pub svg: PathBuf,
+    pub figure: Figure,
+}
+
+impl Plot {
+    pub fn png(&self) -> PathBuf {
+        self.svg.with_extension("png")
+    }
+}
+
+impl Serialize for Plot {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(2))?;
+        m.serialize_entry("svg", &self.svg.display().to_string())?;
+        m.serialize_entry("png", &self.png().display().to_string())?;
+        m.end()
+    }
 }
 
 impl Report {
@@ -85,7 +121,45 @@ impl Report {
             checks: Vec::new(),
             detail: serde_json::json!({}),
             tables: Vec::new(),
+            plots: Vec::new(),
         }
+    }
+
+    /// Adds a figure to be written to `svg` (and `svg` as `.png`) by
+    /// [`Report::write_plots`].
+    pub fn plot(&mut self, svg: &Path, figure: Figure) -> &mut Self {
+        self.plots.push(Plot {
+            svg: svg.to_path_buf(),
+            figure,
+        });
+        self
+    }
+
+    /// Writes every figure as SVG and PNG and, into each directory that
+    /// received one, the report's JSON as `NAME.json`; returns the paths
+    /// written. A report without figures writes nothing.
+    pub fn write_plots(&self) -> Result<Vec<PathBuf>, PlotError> {
+        let mut written = Vec::new();
+        let mut dirs: Vec<&Path> = Vec::new();
+        for p in &self.plots {
+            let dir = p.svg.parent().unwrap_or(Path::new("."));
+            if !dir.as_os_str().is_empty() {
+                std::fs::create_dir_all(dir).map_err(|source| crate::output::OutputError::Io {
+                    path: dir.to_path_buf(),
+                    source,
+                })?;
+            }
+            written.extend(p.figure.write(&p.svg)?);
+            if !dirs.contains(&dir) {
+                dirs.push(dir);
+            }
+        }
+        for d in dirs {
+            let json = d.join(format!("{}.json", self.name));
+            crate::output::write_atomic(&json, (self.to_json_line() + "\n").as_bytes())?;
+            written.push(json);
+        }
+        Ok(written)
     }
 
     /// Adds a check; the report passes only while every check passes.

@@ -553,8 +553,10 @@ fn compare_before_the_first_write_time_is_refused_before_running() {
 }
 
 /// Issue 17 ("no pictures"): `fbi plot CASE` draws monitor columns over
-/// time as SVG next to monitor.csv; the file parses as XML (Python's
-/// ElementTree) with one line per panel.
+/// time as SVG and PNG next to monitor.csv; the SVG parses as XML (Python's
+/// ElementTree) with one line per panel, the PNG decodes at the SVG's size
+/// with its text drawn (the embedded font: no font file on this machine is
+/// read), and the run's profile.json becomes a bar chart of its stages.
 #[test]
 fn plot_draws_monitor_columns_over_time_as_svg() {
     let (_t, case) = channel("0.005");
@@ -584,6 +586,27 @@ fn plot_draws_monitor_columns_over_time_as_svg() {
         text.contains("max_u (m/s)") && text.contains("newton_iterations (1)"),
         "axis labels with units"
     );
+    let (w, h, rgba) = decode_png(&out_dir(&case).join("monitor.png"));
+    assert_eq!((w, h), (900, 520), "two stacked panels of 900 x 260");
+    assert!(
+        rgba.chunks(4).filter(|p| p[2] > 200 && p[0] < 60).count() > 500,
+        "blue lines drawn"
+    );
+    assert!(
+        rgba.chunks(4).filter(|p| p[0] < 60 && p[2] < 60).count() > 500,
+        "dark text drawn"
+    );
+    // The profile: one bar per stage, named on the axis.
+    let profile = std::fs::read_to_string(out_dir(&case).join("profile.svg")).unwrap();
+    for stage in ["fluid: linear solves", "output (VTU/PVD)", "other"] {
+        assert!(
+            profile.contains(&format!(">\n{stage}\n</text>")),
+            "{stage} in profile.svg"
+        );
+    }
+    let (w, _, _) = decode_png(&out_dir(&case).join("profile.png"));
+    assert_eq!(w, 900);
+    assert!(stdout(&o).contains("stage times in"), "{}", stdout(&o));
     let o = fbi(&["plot", c, "--columns", "max_uu"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
@@ -591,4 +614,17 @@ fn plot_draws_monitor_columns_over_time_as_svg() {
         "{}",
         stderr(&o)
     );
+}
+
+/// Width, height and RGBA bytes of a PNG file.
+fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut d = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap();
+    let mut buf = vec![0; d.output_buffer_size().unwrap()];
+    let info = d.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgba, "{}", path.display());
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
 }

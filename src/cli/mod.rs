@@ -102,7 +102,9 @@ pub enum Command {
         refined: Option<PathBuf>,
     },
     /// Plot monitor columns over time: CASE/fbi/native/monitor.csv (or
-    /// fbi/openfoam/) to monitor.svg next to it, one panel per column.
+    /// fbi/openfoam/) to monitor.svg and monitor.png next to it, one panel
+    /// per column; and the run's profile.json (`fbi run --profile`), when
+    /// there is one, as a bar chart of its stage times (profile.svg/.png).
     Plot {
         /// The case directory of a run.
         case: PathBuf,
@@ -287,6 +289,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
 }
 
 fn plot(case: &std::path::Path, columns: Vec<String>, openfoam: bool) -> anyhow::Result<i32> {
+    use anyhow::Context;
     let dir = case.join(if openfoam { "fbi/openfoam" } else { "fbi/native" });
     let csv = dir.join("monitor.csv");
     let table = crate::output::MonitorTable::read(&csv)?;
@@ -301,9 +304,15 @@ fn plot(case: &std::path::Path, columns: Vec<String>, openfoam: bool) -> anyhow:
     };
     anyhow::ensure!(!columns.is_empty(), "{}: no column to plot; name some with --columns", csv.display());
     let panels = crate::output::plot::monitor_panels(&table, &columns).map_err(|e| anyhow::anyhow!("{}: {e}", csv.display()))?;
-    let svg = dir.join("monitor.svg");
-    crate::output::plot::write_svg(&svg, &panels, "time (s)").map_err(anyhow::Error::msg)?;
-    println!("{}: {} over time ({} rows) in {}", csv.display(), columns.join(", "), table.rows.len(), svg.display());
+    let [svg, png] = crate::output::plot::Figure::stacked(panels, 900, 260).write(&dir.join("monitor.svg"))?;
+    println!("{}: {} over time ({} rows) in {} and {}", csv.display(), columns.join(", "), table.rows.len(), svg.display(), png.display());
+    let profile = dir.join("profile.json");
+    if profile.exists() {
+        let text = std::fs::read_to_string(&profile).with_context(|| format!("cannot read {}", profile.display()))?;
+        let p: crate::run::Profile = serde_json::from_str(&text).with_context(|| format!("{}: not a profile", profile.display()))?;
+        let [svg, png] = p.figure().write(&dir.join("profile.svg"))?;
+        println!("{}: stage times in {} and {}", profile.display(), svg.display(), png.display());
+    }
     Ok(0)
 }
 
@@ -357,6 +366,9 @@ fn run_task(kind: &str, tasks: &[Task], name: &str, json: bool) -> anyhow::Resul
         anyhow::bail!("unknown {kind} task '{name}'; known: {}", names.join(", "));
     };
     let report = (task.run)()?;
+    for p in report.write_plots()? {
+        eprintln!("fbi: {kind} {name}: wrote {}", p.display());
+    }
     if json {
         println!("{}", report.to_json_line());
     } else {

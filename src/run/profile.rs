@@ -11,10 +11,11 @@
 //! of re-searched, beamToFluid makes one coupling pass per step, steps
 //! between write times write nothing, a prescribed flow has no fluid solve.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The fluid stage.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct FluidProfile {
     /// "native" (solved), "prescribed" (evaluated, no solve) or "none".
     pub mode: String,
@@ -46,7 +47,8 @@ pub struct FluidProfile {
 }
 
 /// The coupling stage.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct CouplingProfile {
     /// "beamToFluid", "fluidToBeam" or "" (no coupling).
     pub algorithm: String,
@@ -76,7 +78,8 @@ impl CouplingProfile {
 }
 
 /// The beam stage.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct BeamProfile {
     /// Beam steps (a fluidToBeam step may solve several times).
     pub solves: u64,
@@ -87,7 +90,8 @@ pub struct BeamProfile {
 }
 
 /// Output and monitors.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct OutputProfile {
     /// Write times (VTU + PVD), including the initial state.
     pub writes: u64,
@@ -100,7 +104,8 @@ pub struct OutputProfile {
 
 /// The time steps: their sizes and, with `adjustTimeStep yes`, the
 /// rejected attempts (whose work is counted in the stages too).
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TimeStepProfile {
     pub adaptive: bool,
     pub rejected: u64,
@@ -119,7 +124,8 @@ impl TimeStepProfile {
 }
 
 /// A run's profile.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Profile {
     pub steps: u64,
     pub wall_seconds: f64,
@@ -146,9 +152,8 @@ impl Profile {
             - self.output.monitor_seconds
     }
 
-    /// The profile as an aligned text table.
-    pub fn table(&self) -> String {
-        let w = self.wall_seconds.max(f64::MIN_POSITIVE);
+    /// The stages in the order of the run: (name, seconds, work done).
+    pub fn stages(&self) -> Vec<(String, f64, String)> {
         let per = |x: u64| {
             if self.steps > 0 {
                 format!("{:.2}", x as f64 / self.steps as f64)
@@ -279,13 +284,37 @@ impl Profile {
             ));
         }
         rows.push(("other".into(), self.other_seconds(), String::new()));
-        let mut s = format!(
-            "profile: {} steps, {:.3} s wall, peak memory {}\n",
+        rows
+    }
+
+    /// The stage times as a bar chart (`fbi plot`), the run's steps, wall
+    /// time and peak memory in the title.
+    pub fn figure(&self) -> crate::output::plot::Figure {
+        use crate::output::plot::{Figure, Panel};
+        let bars: Vec<(String, f64)> = self.stages().into_iter().map(|(n, t, _)| (n, t)).collect();
+        let h = 80 + 34 * bars.len() as u32;
+        Figure::stacked(
+            vec![Panel::bars(self.summary_line(), "seconds", bars)],
+            900,
+            h.max(260),
+        )
+    }
+
+    fn summary_line(&self) -> String {
+        format!(
+            "profile: {} steps, {:.3} s wall, peak memory {}",
             self.steps,
             self.wall_seconds,
             self.peak_memory_bytes
                 .map_or("unknown".into(), |m| format!("{:.1} MB", m as f64 / 1e6))
-        );
+        )
+    }
+
+    /// The profile as an aligned text table.
+    pub fn table(&self) -> String {
+        let w = self.wall_seconds.max(f64::MIN_POSITIVE);
+        let rows = self.stages();
+        let mut s = self.summary_line() + "\n";
         s += &format!(
             "  {:<30} {:>10} {:>6}  {}\n",
             "stage", "seconds", "%", "work"

@@ -10,7 +10,18 @@ pub mod cases;
 pub mod coupling;
 pub mod fluid;
 
+use std::path::PathBuf;
+
 use crate::report::Task;
+
+/// Where a verification's figures and JSON go: `$FBI_VERIFY_DIR/NAME` or
+/// `./fbi-verify/NAME`.
+pub fn verify_dir(name: &str) -> PathBuf {
+    std::env::var_os("FBI_VERIFY_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("fbi-verify"))
+        .join(name)
+}
 
 /// Every `fbi verify` task, in the order `fbi verify list` prints them.
 pub fn tasks() -> Vec<Task> {

@@ -42,7 +42,8 @@
 //! body-fitted drag. The line model's figures are reported beside them
 //! (no check: it is expected to stall below h = d).
 //! Output (`$FBI_BENCH_DIR/coupling-models`): `coupling-models.csv`,
-//! `coupling-models.json` (the report), `coupling-models.svg`.
+//! `coupling-models.json` (the report) and `coupling-models.svg`/`.png`,
+//! written with the report by `fbi bench` ([`Report::write_plots`]).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -56,6 +57,7 @@ use super::openfoam::openfoam_unavailable;
 use super::process::run_child;
 use crate::bench::{bench_dir, load_average};
 use crate::compare::native_velocity_at;
+use crate::output::plot::{Colour, Figure, Layout, Mark, Panel, Series};
 use crate::report::{Check, Report, Table};
 use crate::verify::cases::edited_copy;
 
@@ -629,8 +631,10 @@ pub fn coupling_models() -> anyhow::Result<Report> {
             0.05,
         ));
     }
-    plot(&dir.join("coupling-models.svg"), &runs, reference.level)
-        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    report.plot(
+        &dir.join("coupling-models.svg"),
+        figure(&runs, reference.level),
+    );
     let mut sweep = Vec::new();
     for model in ["line", "crossSection"] {
         let (g, f) = sweeping_geometry_cost(&fbi, model)?;
@@ -663,70 +667,47 @@ pub fn coupling_models() -> anyhow::Result<Report> {
         .detail("load_average_1min", load_average())
         .detail("output", dir.display().to_string());
     report.table(table);
-    std::fs::write(
-        dir.join("coupling-models.json"),
-        report.to_json_line() + "\n",
-    )?;
     Ok(report)
 }
 
 /// rms u_x error against h/d, log-log, one panel per line, one series per model.
-fn plot(path: &Path, runs: &[ModelRun], level: u32) -> Result<(), Box<dyn std::error::Error>> {
-    use plotters::prelude::*;
-    let root = SVGBackend::new(path, (1200, 420)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(
-        &format!("cylinder in a box: rms u_x error against body-fitted level {level} vs h/d"),
-        ("sans-serif", 18),
-    )?;
-    let panels = root.split_evenly((1, LINES.len()));
-    let (h_lo, h_hi) = runs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
-        (a.min(r.h_over_d), b.max(r.h_over_d))
-    });
-    for (k, (panel, line)) in panels.iter().zip(LINES).enumerate() {
-        let (e_lo, e_hi) = runs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
-            (a.min(r.rms[k]), b.max(r.rms[k]))
-        });
-        if !(e_lo.is_finite() && e_lo > 0.0 && h_lo > 0.0) {
-            continue;
-        }
-        let mut chart = ChartBuilder::on(panel)
-            .caption(line.name, ("sans-serif", 15))
-            .margin(10)
-            .x_label_area_size(32)
-            .y_label_area_size(56)
-            .build_cartesian_2d(
-                (h_lo * 0.8..h_hi * 1.25).log_scale(),
-                (e_lo * 0.8..e_hi * 1.25).log_scale(),
-            )?;
-        chart
-            .configure_mesh()
-            .x_desc("h / d")
-            .y_desc("rms |u_x - u_ref|")
-            .draw()?;
-        let series = [
-            ("native", "line", RED),
-            ("native", "crossSection", BLUE),
-            ("openfoam", "line", MAGENTA),
-            ("openfoam", "crossSection", CYAN),
-        ];
-        for (path, model, colour) in series {
-            let pts: Vec<(f64, f64)> = runs
-                .iter()
-                .filter(|r| r.model == model && r.path == path)
-                .map(|r| (r.h_over_d, r.rms[k]))
-                .collect();
-            if pts.is_empty() {
-                continue;
+fn figure(runs: &[ModelRun], level: u32) -> Figure {
+    let series = [
+        ("native", "line", Colour::RED),
+        ("native", "crossSection", Colour::BLUE),
+        ("openfoam", "line", Colour::MAGENTA),
+        ("openfoam", "crossSection", Colour::CYAN),
+    ];
+    let panels = LINES
+        .iter()
+        .enumerate()
+        .map(|(k, line)| {
+            let mut panel = Panel::xy(line.name, "h / d", "rms |u_x - u_ref|").log_log();
+            for (path, model, colour) in series {
+                let pts: Vec<(f64, f64)> = runs
+                    .iter()
+                    .filter(|r| r.model == model && r.path == path)
+                    .map(|r| (r.h_over_d, r.rms[k]))
+                    .collect();
+                if !pts.is_empty() {
+                    panel = panel.series(
+                        Series::new(pts, colour)
+                            .mark(Mark::LinePoints(3))
+                            .label(format!("{path} {model}")),
+                    );
+                }
             }
-            chart
-                .draw_series(LineSeries::new(pts.clone(), colour))?
-                .label(format!("{path} {model}"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
-            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
-        }
-        chart.configure_series_labels().border_style(BLACK).draw()?;
-    }
-    root.present()?;
-    Ok(())
+            panel
+        })
+        .collect();
+    Figure::grid(panels, LINES.len(), (1200, 420))
+        .title(format!(
+            "cylinder in a box: rms u_x error against body-fitted level {level} vs h/d"
+        ))
+        .layout(Layout {
+            margin: 10,
+            x_label_area: 32,
+            y_label_area: 56,
+            caption: 15,
+        })
 }

@@ -28,9 +28,9 @@
 //! `openfoam`, a table note) and has the native rows only.
 //!
 //! Results also as CSV (`obstacle-convergence.csv`: one row per path and
-//! mesh; `obstacle-profiles.csv`: the profiles) and SVG in the bench
-//! output directory (`$FBI_BENCH_DIR` or `./fbi-bench`, sub-directory
-//! `obstacle-convergence`).
+//! mesh; `obstacle-profiles.csv`: the profiles), SVG and PNG (with the
+//! report's JSON, written by `fbi bench`) in the bench output directory
+//! (`$FBI_BENCH_DIR` or `./fbi-bench`, sub-directory `obstacle-convergence`).
 
 use std::path::Path;
 use std::time::Instant;
@@ -45,6 +45,7 @@ use crate::case::{read_beam_case, read_fluid_bcs, Transport};
 use crate::fluid::{CouplingTerms, FluidParams, FluidSolver, HookContext, LinearSolverKind};
 use crate::mesh::locate::CellBins;
 use crate::mesh::{hex8_shape, HexMesh};
+use crate::output::plot::{Colour, Figure, Layout, Mark, Panel, Series};
 use crate::report::{Cell, Check, Report, Table};
 use crate::run::profile::{peak_memory_bytes, reset_peak_memory};
 use crate::run::scene::{build_beams, build_coupling, load_mesh, time_dir};
@@ -257,14 +258,11 @@ pub fn obstacle_convergence() -> anyhow::Result<Report> {
     )?;
     table.write_csv(&dir.join("obstacle-convergence.csv"))?;
     write_profiles(&dir, &points, &profiles, foam.as_ref())?;
-    plot(
-        &dir.join("obstacle-convergence.svg"),
-        &points,
-        &profiles,
-        foam.as_ref(),
-    )
-    .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     let mut r = Report::new("obstacle-convergence");
+    r.plot(
+        &dir.join("obstacle-convergence.svg"),
+        figure(&points, &profiles, foam.as_ref()),
+    );
     let errs: Vec<(f64, f64)> = points
         .iter()
         .filter_map(|p| p.l2_error.map(|e| (p.h, e)))
@@ -416,63 +414,35 @@ fn write_profiles(
     Ok(())
 }
 
-fn plot(
-    path: &Path,
+/// The steady profiles along the line (native solid, OpenFOAM dashed) above
+/// the L2 errors against h, log-log.
+fn figure(
     points: &[ConvergencePoint],
     profiles: &[Vec<f64>],
     foam: Option<&(Vec<FoamPoint>, Vec<Vec<f64>>)>,
-) -> Result<(), Box<dyn std::error::Error>> {
-    use plotters::prelude::*;
+) -> Figure {
     let (fp, fu): (&[FoamPoint], &[Vec<f64>]) = foam.map_or((&[], &[]), |f| (&f.0, &f.1));
-    let root = SVGBackend::new(path, (900, 720)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (top, bottom) = root.split_vertically(360);
-    let (lo, hi) = profiles
-        .iter()
-        .chain(fu)
-        .flatten()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    let pad = 0.05 * (hi - lo).max(1e-6);
-    let mut chart = ChartBuilder::on(&top)
-        .caption(
-            "steady u_x on y = 0.25, z = 0.5 (beam at x = 1.5); solid native, dashed OpenFOAM",
-            ("sans-serif", 16),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..3.0, (lo - pad)..(hi + pad))?;
-    chart.configure_mesh().x_desc("x").y_desc("u_x").draw()?;
-    let colors = [BLUE, RED, GREEN, BLACK, MAGENTA];
+    let along = |u: &[f64]| {
+        (0..LINE_SAMPLES)
+            .map(|k| (line_x(k), u[k]))
+            .collect::<Vec<_>>()
+    };
+    let mut top = Panel::xy(
+        "steady u_x on y = 0.25, z = 0.5 (beam at x = 1.5); solid native, dashed OpenFOAM",
+        "x",
+        "u_x",
+    );
     for (i, (p, u)) in points.iter().zip(profiles).enumerate() {
-        let c = colors[i % colors.len()];
-        chart
-            .draw_series(LineSeries::new(
-                (0..LINE_SAMPLES).map(|k| (line_x(k), u[k])),
-                &c,
-            ))?
-            .label(format!("native h = 1/{}", p.n))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+        top = top
+            .series(Series::new(along(u), Colour::nth(i)).label(format!("native h = 1/{}", p.n)));
     }
     for (i, (p, u)) in fp.iter().zip(fu).enumerate() {
-        let c = colors[i % colors.len()];
-        chart
-            .draw_series(DashedLineSeries::new(
-                (0..LINE_SAMPLES).map(|k| (line_x(k), u[k])),
-                6,
-                4,
-                c.stroke_width(1),
-            ))?
-            .label(format!("OpenFOAM h = 1/{}", p.n))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], c));
+        top = top.series(
+            Series::new(along(u), Colour::nth(i))
+                .mark(Mark::Dashed)
+                .label(format!("OpenFOAM h = 1/{}", p.n)),
+        );
     }
-    chart
-        .configure_series_labels()
-        .border_style(BLACK)
-        .background_style(WHITE)
-        .draw()?;
     let native: Vec<(f64, f64)> = points
         .iter()
         .filter_map(|p| p.l2_error.map(|e| (p.h, e)))
@@ -482,59 +452,31 @@ fn plot(
         .iter()
         .filter_map(|p| p.l2_error_vs_own_finest.map(|e| (p.h, e)))
         .collect();
-    let all: Vec<(f64, f64)> = native
-        .iter()
-        .chain(&vs_native)
-        .chain(&vs_own)
-        .copied()
-        .filter(|e| e.1 > 0.0 && e.1.is_finite())
-        .collect();
-    if !all.is_empty() {
-        let (hmin, hmax) = all.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| {
-            (a.min(e.0), b.max(e.0))
-        });
-        let (emin, emax) = all.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| {
-            (a.min(e.1), b.max(e.1))
-        });
-        let mut chart = ChartBuilder::on(&bottom)
-            .caption(
-                "L2 error of u_x: native and OpenFOAM vs native finest, OpenFOAM vs its finest",
-                ("sans-serif", 16),
-            )
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(
-                (hmin / 1.5..hmax * 1.5).log_scale(),
-                (emin / 2.0..emax * 2.0).log_scale(),
-            )?;
-        chart
-            .configure_mesh()
-            .x_desc("h")
-            .y_desc("L2 error")
-            .draw()?;
-        for (series, c, label) in [
-            (&native, BLUE, "native vs native finest"),
-            (&vs_native, RED, "OpenFOAM vs native finest"),
-            (&vs_own, GREEN, "OpenFOAM vs OpenFOAM finest"),
-        ] {
-            if series.is_empty() {
-                continue;
-            }
-            chart
-                .draw_series(LineSeries::new(series.iter().copied(), &c))?
-                .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-            chart.draw_series(series.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+    let mut bottom = Panel::xy(
+        "L2 error of u_x: native and OpenFOAM vs native finest, OpenFOAM vs its finest",
+        "h",
+        "L2 error",
+    )
+    .log_log();
+    for (series, c, label) in [
+        (native, Colour::BLUE, "native vs native finest"),
+        (vs_native, Colour::RED, "OpenFOAM vs native finest"),
+        (vs_own, Colour::GREEN, "OpenFOAM vs OpenFOAM finest"),
+    ] {
+        if !series.is_empty() {
+            bottom = bottom.series(
+                Series::new(series, c)
+                    .mark(Mark::LinePoints(4))
+                    .label(label),
+            );
         }
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE)
-            .draw()?;
     }
-    root.present()?;
-    Ok(())
+    Figure::stacked(vec![top, bottom], 900, 360).layout(Layout {
+        margin: 12,
+        x_label_area: 36,
+        y_label_area: 56,
+        caption: 16,
+    })
 }
 
 #[cfg(test)]

@@ -44,7 +44,8 @@
 //! `1,2` adds two ranks, since the native path uses both cores), reference
 //! level `FBI_BENCH_FRONT_LEVEL` (default the finest stored).
 //! Output (`$FBI_BENCH_DIR/obstacle-front`): `obstacle-front.csv`,
-//! `obstacle-front.json` (the report), `obstacle-front.svg`.
+//! `obstacle-front.json` (the report) and `obstacle-front.svg`/`.png`
+//! (written with the report by `fbi bench`, [`Report::write_plots`]).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -61,6 +62,7 @@ use crate::bench::{bench_dir, load_average};
 use crate::case::{read_beam_case, Transport};
 use crate::compare::native_velocity_at;
 use crate::fluid::TauTime;
+use crate::output::plot::{Colour, Figure, Layout, Mark, Panel, Series};
 use crate::report::{Check, Report, Table};
 use crate::sidecar::launch::FoamEnv;
 use crate::verify::cases::{edited_copy, set_entries};
@@ -942,9 +944,11 @@ pub fn obstacle_front() -> anyhow::Result<Report> {
         table.write_csv(&dir.join("obstacle-front.csv"))?;
     }
     let fronts = fronts(&runs);
-    plot(&dir.join("obstacle-front.svg"), &runs, &fronts, level)
-        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     let mut r = Report::new("obstacle-front");
+    r.plot(
+        &dir.join("obstacle-front.svg"),
+        figure(&runs, &fronts, level),
+    );
     front_checks(&mut r, &runs, &fronts);
     r.detail("failed_runs", &failures);
     r.detail(
@@ -968,7 +972,6 @@ pub fn obstacle_front() -> anyhow::Result<Report> {
         ));
     }
     r.table(table);
-    std::fs::write(dir.join("obstacle-front.json"), r.to_json_line() + "\n")?;
     Ok(r)
 }
 
@@ -1103,77 +1106,48 @@ fn front_table(runs: &[FrontRun], level: u32) -> anyhow::Result<Table> {
 
 /// Error against wall time, log-log, one panel per line: every run a
 /// point, each path's front a line.
-fn plot(
-    path: &Path,
-    runs: &[FrontRun],
-    fronts: &[(FrontPath, &'static str, Front)],
-    level: u32,
-) -> Result<(), Box<dyn std::error::Error>> {
-    use plotters::prelude::*;
-    let root = SVGBackend::new(path, (1000, 800)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(
-        &format!("obstacle, t = {END_TIME}: rms u_x error against body-fitted level {level} vs wall time"),
-        ("sans-serif", 18),
-    )?;
-    let panels = root.split_evenly((2, 2));
+fn figure(runs: &[FrontRun], fronts: &[(FrontPath, &'static str, Front)], level: u32) -> Figure {
     let colour = |p: FrontPath| match p {
-        FrontPath::Native => BLUE,
-        FrontPath::Openfoam => RED,
-        FrontPath::Porosity => GREEN,
+        FrontPath::Native => Colour::BLUE,
+        FrontPath::Openfoam => Colour::RED,
+        FrontPath::Porosity => Colour::GREEN,
     };
-    let (t_lo, t_hi) = runs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
-        (a.min(r.wall_seconds), b.max(r.wall_seconds))
-    });
-    for (k, (panel, line)) in panels.iter().zip(LINES).enumerate() {
-        let (e_lo, e_hi) = runs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
-            (a.min(r.errors[k].rms), b.max(r.errors[k].rms))
-        });
-        if !(e_lo.is_finite() && e_lo > 0.0) {
-            continue;
-        }
-        let mut chart = ChartBuilder::on(panel)
-            .caption(line.name, ("sans-serif", 15))
-            .margin(10)
-            .x_label_area_size(32)
-            .y_label_area_size(56)
-            .build_cartesian_2d(
-                (t_lo * 0.8..t_hi * 1.25).log_scale(),
-                (e_lo * 0.8..e_hi * 1.25).log_scale(),
-            )?;
-        chart
-            .configure_mesh()
-            .x_desc("wall time (s)")
-            .y_desc("rms |u_x - u_x,ref|")
-            .draw()?;
-        for p in FrontPath::ALL {
-            let c = colour(p);
-            let pts: Vec<(f64, f64)> = runs
-                .iter()
-                .filter(|r| r.variant.path == p)
-                .map(|r| (r.wall_seconds, r.errors[k].rms))
-                .collect();
-            if pts.is_empty() {
-                continue;
+    let panels = LINES
+        .iter()
+        .enumerate()
+        .map(|(k, line)| {
+            let mut panel = Panel::xy(line.name, "wall time (s)", "rms |u_x - u_x,ref|").log_log();
+            for p in FrontPath::ALL {
+                let pts: Vec<(f64, f64)> = runs
+                    .iter()
+                    .filter(|r| r.variant.path == p)
+                    .map(|r| (r.wall_seconds, r.errors[k].rms))
+                    .collect();
+                if pts.is_empty() {
+                    continue;
+                }
+                panel = panel.series(Series::new(pts, colour(p)).mark(Mark::Points(4)));
+                if let Some(f) = fronts.iter().find(|f| f.0 == p && f.1 == line.name) {
+                    panel = panel.series(
+                        Series::new(f.2.points.clone(), colour(p))
+                            .mark(Mark::Thick)
+                            .label(p.name()),
+                    );
+                }
             }
-            chart.draw_series(pts.iter().map(|&q| Circle::new(q, 4, c.filled())))?;
-            if let Some(f) = fronts.iter().find(|f| f.0 == p && f.1 == line.name) {
-                chart
-                    .draw_series(LineSeries::new(f.2.points.clone(), c.stroke_width(2)))?
-                    .label(p.name())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                    });
-            }
-        }
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE)
-            .draw()?;
-    }
-    root.present()?;
-    Ok(())
+            panel
+        })
+        .collect();
+    Figure::grid(panels, 2, (1000, 800))
+        .title(format!(
+            "obstacle, t = {END_TIME}: rms u_x error against body-fitted level {level} vs wall time"
+        ))
+        .layout(Layout {
+            margin: 10,
+            x_label_area: 32,
+            y_label_area: 56,
+            caption: 15,
+        })
 }
 
 #[cfg(test)]

@@ -141,5 +141,23 @@ pub fn fiber_report(name: &str, sweep: &[FiberPoint]) -> Report {
     ));
     r.detail("sweep", sweep);
     r.detail("slope", slope);
+    r.plot(
+        &crate::verify::verify_dir(name).join(format!("{name}.svg")),
+        crate::output::plot::study(
+            format!("{name}: velocity mismatch against the penalty (slope {slope:.3})"),
+            "eps",
+            "max |u_beam - u_fluid|",
+            vec![
+                (
+                    "measured".into(),
+                    sweep.iter().map(|p| (p.eps, p.mismatch)).collect(),
+                ),
+                (
+                    "rho A max|u'| / eps".into(),
+                    sweep.iter().map(|p| (p.eps, p.predicted)).collect(),
+                ),
+            ],
+        ),
+    );
     r
 }

@@ -238,5 +238,17 @@ pub fn obstacle_report(name: &str, sweep: &[ObstaclePoint]) -> Report {
         ),
     );
     r.detail("violation_slope_last", slope);
+    r.plot(
+        &crate::verify::verify_dir(name).join(format!("{name}.svg")),
+        crate::output::plot::study(
+            format!("{name}: constraint violation against the penalty (slope {slope:.3})"),
+            "eps",
+            "||K_FF u - K_FB v_b||",
+            vec![(
+                "violation".into(),
+                sweep.iter().map(|p| (p.eps, p.violation)).collect(),
+            )],
+        ),
+    );
     r
 }

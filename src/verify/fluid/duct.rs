@@ -100,5 +100,19 @@ pub fn duct() -> anyhow::Result<Report> {
             .map(|w| (w[0] / w[1]).log2())
             .collect::<Vec<_>>(),
     );
+    r.plot(
+        &crate::verify::verify_dir("duct").join("duct.svg"),
+        crate::output::plot::study(
+            "square duct: flow-rate error against the series solution",
+            "cells across the section",
+            "|Q - Q_ref| / Q_ref",
+            vec![(
+                "native Q1-Q1".into(),
+                runs.iter()
+                    .map(|x| (x.cells_across as f64, x.relative_error))
+                    .collect(),
+            )],
+        ),
+    );
     Ok(r)
 }

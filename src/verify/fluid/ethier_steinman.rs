@@ -211,6 +211,18 @@ pub fn ethier_steinman_study(meshes: &[usize]) -> anyhow::Result<Report> {
         "pressure_rates",
         rates.iter().map(|x| x.1).collect::<Vec<_>>(),
     );
+    r.plot(
+        &crate::verify::verify_dir("ethier-steinman").join("ethier-steinman.svg"),
+        crate::output::plot::study(
+            format!("Ethier-Steinman, nu = {nu}, t = {t_end}: L2 errors against h (rates {ru:.2}, {rp:.2})"),
+            "h",
+            "L2 error",
+            vec![
+                ("velocity".into(), runs.iter().map(|x| (x.h, x.velocity_l2_error)).collect()),
+                ("pressure (mean removed)".into(), runs.iter().map(|x| (x.h, x.pressure_l2_error)).collect()),
+            ],
+        ),
+    );
     Ok(r)
 }
 
