@@ -8,10 +8,10 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use fbi::foam::blockmesh::compare::MeshComparison;
 use fbi::foam::blockmesh::{read_block_mesh_dict, BlockMeshSpec};
 use fbi::foam::polymesh::PolyMesh;
 use fbi::mesh::HexMesh;
-use nalgebra::Point3;
 
 use common::{copy_case, have_openfoam, run_foam, TUTORIALS};
 
@@ -32,55 +32,8 @@ fn full_precision(case: &Path) {
     std::fs::write(&cd, out.join("\n") + "\n").unwrap();
 }
 
-/// Largest distance from a point of `a` to its nearest point in `b`
-/// (uniform bins of the bounding box, so it does not rely on point order).
-fn nearest_max_distance(a: &[Point3<f64>], b: &[Point3<f64>]) -> f64 {
-    let mut lo = b[0];
-    let mut hi = b[0];
-    for p in b {
-        for d in 0..3 {
-            lo[d] = lo[d].min(p[d]);
-            hi[d] = hi[d].max(p[d]);
-        }
-    }
-    let n = (b.len() as f64).cbrt().ceil().max(1.0) as usize;
-    let size = (hi - lo).map(|s| s.max(1e-300) / n as f64);
-    let bin = |p: &Point3<f64>| -> [i64; 3] {
-        [0, 1, 2].map(|d| (((p[d] - lo[d]) / size[d]).floor() as i64).clamp(0, n as i64 - 1))
-    };
-    let mut grid: std::collections::HashMap<[i64; 3], Vec<usize>> = Default::default();
-    for (i, p) in b.iter().enumerate() {
-        grid.entry(bin(p)).or_default().push(i);
-    }
-    let mut worst: f64 = 0.0;
-    for p in a {
-        let c = bin(p);
-        let mut best = f64::INFINITY;
-        let mut r = 1;
-        loop {
-            for dx in -r..=r {
-                for dy in -r..=r {
-                    for dz in -r..=r {
-                        if let Some(v) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
-                            for &i in v {
-                                best = best.min((p - b[i]).norm());
-                            }
-                        }
-                    }
-                }
-            }
-            // A hit within r-1 bins of spacing is the nearest for sure.
-            if best <= (r as f64 - 1.0) * size.min() && best.is_finite() || r as usize > n {
-                break;
-            }
-            r += 1;
-        }
-        worst = worst.max(best);
-    }
-    worst
-}
-
-/// Runs blockMesh on a copy of `case` and compares with fbi's mesh.
+/// Runs blockMesh on a copy of `case` and compares with fbi's mesh
+/// ([`MeshComparison`], the comparison of `fbi bench blockmesh-tutorials`).
 fn compare_with_blockmesh(case: &Path) {
     if !have_openfoam("compare_with_blockmesh") {
         return;
@@ -89,83 +42,22 @@ fn compare_with_blockmesh(case: &Path) {
     full_precision(&copy);
     run_foam("blockMesh", &copy);
     let foam = PolyMesh::read(&copy.join("constant/polyMesh")).unwrap();
-    let mesh = read_block_mesh_dict(&case.join("system/blockMeshDict")).unwrap();
-
-    assert_eq!(mesh.n_cells(), foam.n_cells(), "{}: cells", case.display());
-    assert_eq!(
-        mesh.n_points(),
-        foam.points.len(),
-        "{}: points",
-        case.display()
-    );
-    let ours: Vec<(&str, &str, usize)> = mesh
-        .patches
-        .iter()
-        .map(|p| (p.name.as_str(), p.kind.as_str(), p.faces.len()))
-        .collect();
-    let theirs: Vec<(&str, &str, usize)> = foam
-        .boundary
-        .iter()
-        .map(|p| (p.name.as_str(), p.kind.as_str(), p.n_faces))
-        .collect();
-    assert_eq!(ours, theirs, "{}: patches", case.display());
-
-    let nearest = nearest_max_distance(&mesh.points, &foam.points)
-        .max(nearest_max_distance(&foam.points, &mesh.points));
-    let indexwise = mesh
-        .points
-        .iter()
-        .zip(&foam.points)
-        .map(|(a, b)| (a - b).norm())
-        .fold(0.0, f64::max);
-    let size = bbox_diagonal(&foam.points);
+    let spec = BlockMeshSpec::read(&case.join("system/blockMeshDict")).unwrap();
+    let mesh = spec.build().unwrap();
+    let c = MeshComparison::new(&spec, &mesh, &foam).unwrap();
     eprintln!(
-        "{}: {} cells, {} points; nearest-point max distance {:e}, index-wise {:e} (diagonal {size})",
+        "{}: {} cells, {} points; nearest-point max distance {:e}, index-wise {:?} (diagonal {})",
         case.display(),
         mesh.n_cells(),
         mesh.n_points(),
-        nearest,
-        indexwise
+        c.nearest_distance,
+        c.indexwise_distance,
+        c.diagonal
     );
-    assert!(
-        nearest <= 1e-12 * size,
-        "{}: point sets differ by {nearest:e}",
-        case.display()
-    );
-
     // Same point order and OpenFOAM's face order: the polyMesh fbi writes
     // is blockMesh's, face for face.
-    let ours = PolyMesh::from_hex(&mesh).unwrap();
-    assert!(
-        indexwise <= 1e-12 * size,
-        "{}: point order differs ({indexwise:e})",
-        case.display()
-    );
-    assert_eq!(ours.owner, foam.owner, "{}: owner", case.display());
-    assert_eq!(
-        ours.neighbour,
-        foam.neighbour,
-        "{}: neighbour",
-        case.display()
-    );
-    assert!(ours.faces == foam.faces, "{}: faces differ", case.display());
-    let spec = BlockMeshSpec::read(&case.join("system/blockMeshDict")).unwrap();
-    assert_eq!(
-        spec.cell_zones(),
-        foam.cell_zones,
-        "{}: cell zones",
-        case.display()
-    );
-}
-
-fn bbox_diagonal(p: &[Point3<f64>]) -> f64 {
-    let mut lo = p[0];
-    let mut hi = p[0];
-    for q in p {
-        lo = lo.inf(q);
-        hi = hi.sup(q);
-    }
-    (hi - lo).norm()
+    let d = c.differences(1e-12);
+    assert!(d.is_empty(), "{}: {}", case.display(), d.join("; "));
 }
 
 #[test]

@@ -14,6 +14,7 @@
 //! `blockMesh` writes face for face.
 
 mod build;
+pub mod compare;
 mod edges;
 mod grading;
 mod spec;
