@@ -588,8 +588,12 @@ fn plot_draws_monitor_columns_over_time_as_svg() {
     );
     let (w, h, rgba) = decode_png(&out_dir(&case).join("monitor.png"));
     assert_eq!((w, h), (900, 520), "two stacked panels of 900 x 260");
+    // Anti-aliased 1 px lines: blue well above red and green.
     assert!(
-        rgba.chunks(4).filter(|p| p[2] > 200 && p[0] < 60).count() > 500,
+        rgba.chunks(4)
+            .filter(|p| p[2] > 200 && p[0] < 200 && p[1] < 200 && p[2] - p[0] > 60)
+            .count()
+            > 500,
         "blue lines drawn"
     );
     assert!(

@@ -5,6 +5,7 @@
 //! `coupling`, `run`, `sidecar` freely; none of them imports it
 //! (`tests/layering.rs`).
 
+pub mod blockmesh_tutorials;
 pub mod exchange;
 pub mod fluid;
 pub mod linalg;
@@ -59,6 +60,11 @@ pub fn tasks() -> Vec<Task> {
             name: "coupling-models",
             about: "line vs crossSection coupling on a cylinder in a box (Re 2, steady, native), h = 2d .. d/4 (FBI_BENCH_CM_N), rms u_x error on three lines and drag per length against a body-fitted simpleFoam reference; CSV + JSON + SVG",
             run: scenes::coupling_models,
+        },
+        Task {
+            name: "blockmesh-tutorials",
+            about: "fbi's blockMesh vs OpenFOAM's blockMesh on every system/blockMeshDict of the OpenFOAM tutorials: identical / differing / refused by either, with reasons (FBI_BENCH_TUTORIALS_FILTER=SUBSTRING); CSV + JSON + SVG/PNG",
+            run: blockmesh_tutorials::blockmesh_tutorials,
         },
         Task {
             name: "mesh-channel96",
