@@ -586,7 +586,7 @@ fn plot_draws_monitor_columns_over_time_as_svg() {
         text.contains("max_u (m/s)") && text.contains("newton_iterations (1)"),
         "axis labels with units"
     );
-    let (w, h, rgba) = decode_png(&out_dir(&case).join("monitor.png"));
+    let (w, h, rgba) = common::decode_png(&out_dir(&case).join("monitor.png"));
     assert_eq!((w, h), (900, 520), "two stacked panels of 900 x 260");
     // Anti-aliased 1 px lines: blue well above red and green.
     assert!(
@@ -608,7 +608,7 @@ fn plot_draws_monitor_columns_over_time_as_svg() {
             "{stage} in profile.svg"
         );
     }
-    let (w, _, _) = decode_png(&out_dir(&case).join("profile.png"));
+    let (w, _, _) = common::decode_png(&out_dir(&case).join("profile.png"));
     assert_eq!(w, 900);
     assert!(stdout(&o).contains("stage times in"), "{}", stdout(&o));
     let o = fbi(&["plot", c, "--columns", "max_uu"]);
@@ -618,17 +618,4 @@ fn plot_draws_monitor_columns_over_time_as_svg() {
         "{}",
         stderr(&o)
     );
-}
-
-/// Width, height and RGBA bytes of a PNG file.
-fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
-    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut d = png::Decoder::new(std::io::BufReader::new(file))
-        .read_info()
-        .unwrap();
-    let mut buf = vec![0; d.output_buffer_size().unwrap()];
-    let info = d.next_frame(&mut buf).unwrap();
-    assert_eq!(info.color_type, png::ColorType::Rgba, "{}", path.display());
-    buf.truncate(info.buffer_size());
-    (info.width, info.height, buf)
 }

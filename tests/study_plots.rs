@@ -23,13 +23,8 @@ fn last_json(out: &std::process::Output) -> serde_json::Value {
 
 /// Width and height of a PNG, after decoding every pixel.
 fn png_size(path: &Path) -> (u32, u32) {
-    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut d = png::Decoder::new(std::io::BufReader::new(file))
-        .read_info()
-        .unwrap();
-    let mut buf = vec![0; d.output_buffer_size().unwrap()];
-    let info = d.next_frame(&mut buf).unwrap();
-    (info.width, info.height)
+    let (w, h, _) = common::decode_png(path);
+    (w, h)
 }
 
 /// The SVG parses as XML (Python's ElementTree) and names `text`.
@@ -83,7 +78,10 @@ fn blockmesh_tutorials_bench_counts_identical_meshes_and_plots_the_counts() {
     if !have_openfoam("blockmesh_tutorials_bench_counts_identical_meshes_and_plots_the_counts") {
         return;
     }
-    assert!(Path::new(TUTORIALS).is_dir(), "{TUTORIALS} missing (openfoam-examples)");
+    assert!(
+        Path::new(TUTORIALS).is_dir(),
+        "{TUTORIALS} missing (openfoam-examples)"
+    );
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(common::fbi_bin())
         .args(["bench", "blockmesh-tutorials", "--json"])
@@ -100,7 +98,8 @@ fn blockmesh_tutorials_bench_counts_identical_meshes_and_plots_the_counts() {
     let d = dir.path().join("blockmesh-tutorials");
     let csv = std::fs::read_to_string(d.join("blockmesh-tutorials.csv")).unwrap();
     assert!(
-        csv.lines().any(|l| l.starts_with("incompressible/icoFoam/cavity/cavityGrade,identical,")),
+        csv.lines()
+            .any(|l| l.starts_with("incompressible/icoFoam/cavity/cavityGrade,identical,")),
         "{csv}"
     );
     svg_parses_with(&d.join("blockmesh-tutorials.svg"), "refused by blockMesh");
