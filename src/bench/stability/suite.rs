@@ -25,6 +25,7 @@
 use serde::Serialize;
 
 use super::sweep::{run_variant, Axis, Base, Outcome, Status, Variant};
+use crate::output::plot::{Colour, Figure, Mark, Panel, Series};
 use crate::report::{Check, Report};
 
 /// One sweep: a base case, the parameter changed, its values, steps per run.
@@ -199,7 +200,42 @@ pub fn run_suite(sweeps: &[Sweep]) -> anyhow::Result<Report> {
     r.detail("table", runs.iter().map(table_row).collect::<Vec<_>>());
     r.detail("runs", &runs);
     r.detail("kept_runs", keep.then(|| scratch.display().to_string()));
+    r.plot(
+        &crate::bench::bench_dir("stability").join("stability.svg"),
+        sweep_figure(&runs),
+    );
     Ok(r)
+}
+
+/// One panel per sweep: the fraction of the planned steps each run
+/// finished (1: the run reached its end) against the swept value, log x.
+fn sweep_figure(runs: &[Outcome]) -> Figure {
+    let mut sweeps: Vec<(Base, Axis)> = Vec::new();
+    for o in runs {
+        if !sweeps.contains(&(o.base, o.axis)) {
+            sweeps.push((o.base, o.axis));
+        }
+    }
+    let panels: Vec<Panel> = sweeps
+        .iter()
+        .map(|&(base, axis)| {
+            let points = runs
+                .iter()
+                .filter(|o| (o.base, o.axis) == (base, axis))
+                .map(|o| (o.value, o.steps_done as f64 / o.steps_planned.max(1) as f64))
+                .collect();
+            let mut p = Panel::xy(
+                format!("{base:?}: {}", axis.key()),
+                axis.key(),
+                "steps done / planned",
+            )
+            .series(Series::new(points, Colour::BLUE).mark(Mark::LinePoints(4)));
+            p.log_x = true;
+            p
+        })
+        .collect();
+    let rows = panels.len().div_ceil(2).max(1) as u32;
+    Figure::grid(panels, 2, (1000, 300 * rows)).title("stability sweeps: how far each run got")
 }
 
 /// `fbi bench stability`.
