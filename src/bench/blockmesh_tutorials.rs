@@ -5,8 +5,9 @@
 //!
 //! For each case, in order:
 //! 1. copy the case to a temporary directory (without `constant/polyMesh`)
-//!    and set `writePrecision 17` in its controlDict, so the points
-//!    blockMesh writes are the doubles it computed;
+//!    and set `writePrecision 17` and `writeFormat ascii` in its
+//!    controlDict, so the points blockMesh writes are the doubles it
+//!    computed;
 //! 2. build fbi's mesh from the copy's dictionary; an error is "refused by
 //!    fbi" with its message (a panic is counted apart and fails the bench);
 //! 3. run `blockMesh -case COPY` (FOAM_ETC=/usr/share/openfoam/etc,
@@ -203,6 +204,15 @@ fn one_case(case: &Path, copy: &Path, name: String) -> anyhow::Result<CaseResult
         }
         Ok(x) => x.map_err(|e| one_line(&e.to_string(), copy)),
     };
+    let foam = match foam {
+        Ok(Err(e)) => {
+            r.outcome = Outcome::RefusedByFbi;
+            r.reason = format!("cannot read the polyMesh blockMesh wrote: {e}");
+            return Ok(r);
+        }
+        Ok(Ok(m)) => Ok(m),
+        Err(e) => Err(e),
+    };
     match (ours, foam) {
         (Err(a), Err(b)) => {
             r.outcome = Outcome::RefusedByBoth;
@@ -236,8 +246,9 @@ fn one_case(case: &Path, copy: &Path, name: String) -> anyhow::Result<CaseResult
     Ok(r)
 }
 
-/// blockMesh's mesh of the copy, or its FOAM FATAL lines.
-fn run_blockmesh(copy: &Path) -> Result<PolyMesh, String> {
+/// blockMesh's mesh of the copy (Err inside: fbi cannot read what
+/// blockMesh wrote), or blockMesh's FOAM FATAL lines.
+fn run_blockmesh(copy: &Path) -> Result<Result<PolyMesh, String>, String> {
     let mut child = Command::new("blockMesh")
         .arg("-case")
         .arg(copy)
@@ -283,13 +294,9 @@ fn run_blockmesh(copy: &Path) -> Result<PolyMesh, String> {
             "blockMesh ran longer than {} s",
             FOAM_TIMEOUT.as_secs()
         )),
-        Some(s) if !s.success() => Err(fatal_lines(&log)),
-        Some(_) => PolyMesh::read(&copy.join("constant/polyMesh")).map_err(|e| {
-            format!(
-                "its polyMesh does not read: {}",
-                one_line(&e.to_string(), copy)
-            )
-        }),
+        Some(s) if !s.success() => Err(one_line(&fatal_lines(&log), copy)),
+        Some(_) => Ok(PolyMesh::read(&copy.join("constant/polyMesh"))
+            .map_err(|e| one_line(&e.to_string(), copy))),
     }
 }
 
@@ -344,8 +351,10 @@ fn copy_tree(src: &Path, dst: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
-/// `writePrecision 17;` in the copy's controlDict (decompressed from
-/// `controlDict.gz` if that is all there is).
+/// `writePrecision 17;` and `writeFormat ascii;` in the copy's controlDict
+/// (decompressed from `controlDict.gz` if that is all there is): what
+/// blockMesh writes is then the doubles it computed, in the format fbi's
+/// reader knows for every file (a binary cellZones is not read yet).
 fn full_precision(copy: &Path) -> anyhow::Result<()> {
     let cd = copy.join("system/controlDict");
     let gz = copy.join("system/controlDict.gz");
@@ -364,9 +373,13 @@ fn full_precision(copy: &Path) -> anyhow::Result<()> {
     };
     let mut out: Vec<&str> = text
         .lines()
-        .filter(|l| !l.trim_start().starts_with("writePrecision"))
+        .filter(|l| {
+            let l = l.trim_start();
+            !l.starts_with("writePrecision") && !l.starts_with("writeFormat")
+        })
         .collect();
     out.push("writePrecision 17;");
+    out.push("writeFormat ascii;");
     std::fs::write(&cd, out.join("\n") + "\n")?;
     Ok(())
 }

@@ -459,12 +459,18 @@ where
     use plotters::prelude::*;
     let s = |e: &dyn std::fmt::Display| e.to_string();
     let mut chart = chart.map_err(|e| s(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc(&p.x_label)
-        .y_desc(&p.y_label)
-        .draw()
-        .map_err(|e| s(&e))?;
+    // plotters writes log ticks with all their digits (0.000000000001);
+    // linear axes keep its own labels.
+    let short = |v: &f64| log_tick(*v);
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(&p.x_label).y_desc(&p.y_label);
+    if p.log_x {
+        mesh.x_label_formatter(&short);
+    }
+    if p.log_y {
+        mesh.y_label_formatter(&short);
+    }
+    mesh.draw().map_err(|e| s(&e))?;
     for se in series {
         let c = se.colour.rgb();
         let pts: Vec<(f64, f64)> = se.points.iter().copied().filter(|q| keep(q)).collect();
@@ -575,6 +581,31 @@ fn draw_bars(area: &Area, p: &Panel, bars: &[(String, f64)], l: &Layout) -> Resu
     Ok(())
 }
 
+/// A tick label of a log axis: up to three significant digits, in
+/// exponent form outside [1e-3, 1e5).
+fn log_tick(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || !a.is_finite() {
+        return format!("{v}");
+    }
+    if (1e-3..1e5).contains(&a) {
+        let digits = (2 - a.log10().floor() as i32).max(0) as usize;
+        let t = format!("{v:.digits$}");
+        return if t.contains('.') {
+            t.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            t
+        };
+    }
+    let t = format!("{v:.2e}");
+    match t.split_once('e') {
+        Some((m, e)) if m.contains('.') => {
+            format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+        }
+        _ => t,
+    }
+}
+
 /// A plotting range around the values, never empty; on a log axis a factor
 /// around them and always positive.
 fn range(v: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
@@ -660,6 +691,18 @@ mod tests {
             .count();
         assert_eq!(red, 4);
         assert!(!svg.contains("NaN"));
+    }
+
+    #[test]
+    fn log_ticks_are_short() {
+        let t: Vec<String> = [1e-12, 2.5e-4, 0.001, 0.01, 0.0123456, 1.0, 20.0, 123456.0]
+            .into_iter()
+            .map(log_tick)
+            .collect();
+        assert_eq!(
+            t,
+            ["1e-12", "2.5e-4", "0.001", "0.01", "0.0123", "1", "20", "1.23e5"]
+        );
     }
 
     #[test]

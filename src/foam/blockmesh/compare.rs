@@ -18,6 +18,9 @@ use super::BlockMeshSpec;
 use crate::foam::polymesh::PolyMesh;
 use crate::mesh::HexMesh;
 
+/// (name, type, faces) of each patch.
+pub type PatchList = Vec<(String, String, usize)>;
+
 /// What was compared; [`MeshComparison::differences`] judges it.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct MeshComparison {
@@ -25,7 +28,7 @@ pub struct MeshComparison {
     pub cells: (usize, usize),
     pub points: (usize, usize),
     /// (name, type, faces) of each patch, fbi's and blockMesh's.
-    pub patches: (Vec<(String, String, usize)>, Vec<(String, String, usize)>),
+    pub patches: (PatchList, PatchList),
     /// Largest distance from a point of either mesh to the nearest point of
     /// the other.
     pub nearest_distance: f64,
@@ -48,7 +51,7 @@ impl MeshComparison {
         mesh: &HexMesh,
         foam: &PolyMesh,
     ) -> Result<Self, crate::foam::polymesh::PolyMeshError> {
-        let patches = |v: Vec<(&str, &str, usize)>| -> Vec<(String, String, usize)> {
+        let patches = |v: Vec<(&str, &str, usize)>| -> PatchList {
             v.into_iter()
                 .map(|(a, b, n)| (a.to_string(), b.to_string(), n))
                 .collect()
@@ -124,12 +127,13 @@ impl MeshComparison {
             ));
         }
         // NaN never passes.
-        if !(self.nearest_distance <= tol) {
+        let within = |x: f64| x <= tol;
+        if !within(self.nearest_distance) {
             d.push(format!(
                 "point sets differ by {:e} (diagonal {:e})",
                 self.nearest_distance, self.diagonal
             ));
-        } else if let Some(i) = self.indexwise_distance.filter(|i| !(*i <= tol)) {
+        } else if let Some(i) = self.indexwise_distance.filter(|i| !within(*i)) {
             d.push(format!("point order differs ({i:e})"));
         }
         for (ok, what) in [
