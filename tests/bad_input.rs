@@ -874,6 +874,47 @@ fn table() -> Vec<Bad> {
             Of("E 1e999;"),
             "E",
         ),
+        // ----- suspension: the fibre generator ------------------------
+        b(
+            "suspension count zero",
+            "suspension",
+            "constant/beamProperties",
+            Replace("count       $variables.fibres;", "count       0;"),
+            Of("count       0;"),
+            "beams/fibres/geometry/count: must be >= 1",
+        ),
+        b(
+            "suspension region min above max",
+            "suspension",
+            "constant/beamProperties",
+            Replace("min (0.25 0.1 0.1)", "min (2.5 0.1 0.1)"),
+            Of("region"),
+            "beams/fibres/geometry/region: min [2.5, 0.1, 0.1] must lie below max",
+        ),
+        b(
+            "suspension aligned without a direction",
+            "suspension",
+            "constant/beamProperties",
+            Replace("orientation random;", "orientation aligned;"),
+            Any,
+            "beams/fibres/geometry/direction: required with 'orientation aligned'",
+        ),
+        b(
+            "suspension orientation misspelt",
+            "suspension",
+            "constant/beamProperties",
+            Replace("orientation random;", "orientaton random;"),
+            Any,
+            "did you mean 'orientation'",
+        ),
+        b(
+            "suspension more fibres than the region holds",
+            "suspension",
+            "constant/beamProperties",
+            Replace("count       $variables.fibres;", "count       1000000;"),
+            Of("count       1000000;"),
+            "beams/fibres/geometry/count: fibre volume fraction",
+        ),
     ]
 }
 
@@ -911,10 +952,17 @@ fn shrink(case: &str, dir: &Path) {
             "endTime         1;",
             "endTime         0.03;",
         ),
+        "suspension" => (
+            "nx 24;  ny 8;  nz 8;  fibres 100;",
+            "nx 6;  ny 2;  nz 2;  fibres 10;",
+            "endTime         0.5;",
+            "endTime         0.003;",
+        ),
         other => panic!("no shrink rule for {other}"),
     };
-    // The obstacle's and the cylinder box's resolution lives in system/caseSize.
-    let mesh_file = if case == "obstacle" || case == "cylinder-box" {
+    // The obstacle's, the cylinder box's and the suspension's resolution
+    // lives in system/caseSize.
+    let mesh_file = if matches!(case, "obstacle" | "cylinder-box" | "suspension") {
         "system/caseSize"
     } else {
         "system/blockMeshDict"
@@ -1066,10 +1114,15 @@ fn bad_contacting_fibres_inputs_are_located_errors() {
     run_table("contacting-fibres");
 }
 
+#[test]
+fn bad_suspension_inputs_are_located_errors() {
+    run_table("suspension");
+}
+
 /// The shrunk, unbroken cases run: the table's failures come from the break.
 #[test]
 fn unbroken_shrunk_cases_run() {
-    for case in ["channel", "obstacle", "fiber", "cylinder-box", "contacting-fibres"] {
+    for case in ["channel", "obstacle", "fiber", "cylinder-box", "contacting-fibres", "suspension"] {
         let (_tmp, dir) = common::copy_case(&base(case));
         shrink(case, &dir);
         let (ok, stderr) = run(&dir, Duration::from_secs(120)).expect("finishes");

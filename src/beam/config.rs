@@ -20,6 +20,7 @@ use crate::foam::de::{deserialize_tagged, Tagged};
 
 use super::cases;
 use super::stent::{self, StentParams, StentPattern};
+use super::suspension::{self, Orientation, SuspensionParams};
 use super::rotation as rot;
 use super::system::*;
 use crate::function::TimeFunction;
@@ -173,11 +174,54 @@ pub enum GeometryConfig {
         strut_elements: usize,
         connector_elements: usize,
     },
+    /// A fibre suspension ([`super::suspension`]): `count` straight fibres
+    /// of `length` with `elements` elements each, placed at random
+    /// (`seed`) without overlap in the box `region`, `orientation` random
+    /// or aligned with `direction`; `gap` (default 0) is the smallest
+    /// distance between two fibres' surfaces, the section's radius their
+    /// radius. Fibre k is the beam's segment k: `node (k 0)` is its start,
+    /// and every fibre is a contact body of its own.
+    #[serde(rename_all = "camelCase")]
+    Suspension {
+        count: usize,
+        length: f64,
+        elements: usize,
+        region: RegionConfig,
+        orientation: OrientationName,
+        #[serde(default)]
+        direction: Option<[f64; 3]>,
+        #[serde(default = "default_seed")]
+        seed: u64,
+        #[serde(default)]
+        gap: f64,
+    },
+}
+
+/// `region { min (x y z); max (x y z); }`: an axis-aligned box.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RegionConfig {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+/// How the fibres of a suspension point.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "camelCase")]
+pub enum OrientationName {
+    /// Uniform on the unit sphere.
+    Random,
+    /// All along `direction`.
+    Aligned,
+}
+
+fn default_seed() -> u64 {
+    1
 }
 
 /// Read tag first (`{ type line; ... }`), so errors name the inner entry.
 impl Tagged for GeometryConfig {
-    const VARIANTS: &'static [&'static str] = &["line", "arc", "polyline", "nodes", "stent"];
+    const VARIANTS: &'static [&'static str] = &["line", "arc", "polyline", "nodes", "stent", "suspension"];
     fn variant<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         GeometryConfig::deserialize(d)
     }
@@ -790,7 +834,71 @@ impl BeamConfig {
                     .collect();
                 Ok((specs, joints))
             }
+            GeometryConfig::Suspension { elements, .. } => {
+                elements_ok(*elements)?;
+                let p = self.suspension_params(entry)?.expect("suspension geometry");
+                let fibres = suspension::place(&p)
+                    .map_err(|e| BeamError::config(format!("{g}.{}", e.field), e.message))?;
+                let specs = fibres
+                    .iter()
+                    .enumerate()
+                    .map(|(k, f)| {
+                        let mut s = spec(cases::line_nodes(f.start, f.end, *elements), None);
+                        s.name = format!("{name}[{k}]");
+                        s
+                    })
+                    .collect();
+                Ok((specs, vec![]))
+            }
         }
+    }
+
+    /// The suspension parameters of a `suspension` geometry (None for
+    /// another geometry); the radius is the section's interaction radius.
+    fn suspension_params(&self, entry: &str) -> Result<Option<SuspensionParams>, BeamError> {
+        let GeometryConfig::Suspension {
+            count,
+            length,
+            region,
+            orientation,
+            direction,
+            seed,
+            gap,
+            ..
+        } = &self.geometry
+        else {
+            return Ok(None);
+        };
+        let g = format!("{entry}.geometry");
+        let orientation = match (orientation, direction) {
+            (OrientationName::Random, None) => Orientation::Random,
+            (OrientationName::Aligned, Some(d)) => Orientation::Aligned(*d),
+            (OrientationName::Random, Some(_)) => {
+                return Err(BeamError::config(
+                    format!("{g}.direction"),
+                    "only used with 'orientation aligned'",
+                ))
+            }
+            (OrientationName::Aligned, None) => {
+                return Err(BeamError::config(
+                    format!("{g}.direction"),
+                    "required with 'orientation aligned'",
+                ))
+            }
+        };
+        let radius = self.section.interaction_radius().ok_or_else(|| {
+            BeamError::config(format!("{entry}.section"), "a suspension needs the fibres' radius: give 'radius' (or 'interactionRadius')")
+        })?;
+        Ok(Some(SuspensionParams {
+            count: *count,
+            length: *length,
+            radius,
+            gap: *gap,
+            min: region.min,
+            max: region.max,
+            orientation,
+            seed: *seed,
+        }))
     }
 
     /// The stent parameters of a `stent` geometry.
@@ -1044,7 +1152,10 @@ fn read_beams(cfg: &BeamProperties) -> Result<ReadBeams<'_>, BeamError> {
             BeamNodes {
                 first,
                 sizes: s.iter().map(|b| b.nodes.len()).collect(),
-                chained: !matches!(b.geometry, GeometryConfig::Stent { .. }),
+                chained: !matches!(
+                    b.geometry,
+                    GeometryConfig::Stent { .. } | GeometryConfig::Suspension { .. }
+                ),
             },
         );
         specs.extend(s);
@@ -1298,8 +1409,12 @@ fn contact_model(cfg: &BeamProperties, system: &BeamSystem, index: &BTreeMap<&st
         let s = &b.section;
         let r = s.interaction_radius().unwrap_or(0.0);
         let nodes = &index[name.as_str()];
+        // A suspension's fibres touch each other: one body per fibre (ids
+        // past those of the configured beams); other segmented beams are
+        // one body.
+        let own = matches!(b.geometry, GeometryConfig::Suspension { .. });
         for bi in nodes.first..nodes.first + nodes.segments() {
-            body[bi] = Some(k);
+            body[bi] = Some(if own { cfg.beams.len() + bi } else { k });
             radius[bi] = r;
         }
     }
@@ -1739,6 +1854,56 @@ mod tests {
         }
         assert_eq!(m.system.state().x, x);
         assert!(m.system.state().v.iter().all(|v| *v == 0.0));
+    }
+
+    fn suspension_json() -> serde_json::Value {
+        serde_json::json!({
+            "beams": { "fibres": {
+                "element": "TF",
+                "geometry": { "type": "suspension", "count": 50, "length": 0.1, "elements": 3,
+                    "region": { "min": [0, 0, 0], "max": [1, 1, 1] }, "orientation": "random", "seed": 3 },
+                "material": { "E": 1e5, "rho": 1.0 },
+                "section": { "radius": 0.005 }
+            }},
+            "contact": { "penalty": 1e3 },
+            "monitors": { "first": { "beam": "fibres", "node": [0, 0], "quantity": "position" } },
+            "analysis": { "type": "dynamic", "dt": 1e-3, "endTime": 1.0 }
+        })
+    }
+
+    #[test]
+    fn a_suspension_is_one_beam_per_fibre_each_its_own_contact_body() {
+        let m = parse(suspension_json()).unwrap();
+        let sys = &m.system;
+        assert_eq!(sys.beams().len(), 50);
+        assert_eq!(sys.elements().len(), 150);
+        assert_eq!(sys.beam(7).name, "fibres[7]");
+        let body = sys.contact().unwrap().body();
+        let mut ids: Vec<usize> = body.iter().map(|b| b.unwrap()).collect();
+        ids.dedup();
+        assert_eq!(ids.len(), 50);
+        assert_eq!(m.monitors[0].node, NodeRef { beam: 0, node: 0 });
+        // The same seed, the same fibres.
+        let again = parse(suspension_json()).unwrap();
+        assert_eq!(again.system.x0(), sys.x0());
+    }
+
+    #[test]
+    fn suspension_entries_are_checked_with_their_path() {
+        let cases: Vec<(&str, serde_json::Value, &str)> = vec![
+            ("/beams/fibres/geometry/count", serde_json::json!(0), "beams.fibres.geometry.count: must be >= 1"),
+            ("/beams/fibres/geometry/count", serde_json::json!(1_000_000), "beams.fibres.geometry.count: fibre volume fraction"),
+            ("/beams/fibres/geometry/length", serde_json::json!(0.0), "beams.fibres.geometry.length"),
+            ("/beams/fibres/geometry/elements", serde_json::json!(0), "beams.fibres.geometry.elements"),
+            ("/beams/fibres/geometry/region/max", serde_json::json!([1, 0, 1]), "beams.fibres.geometry.region"),
+            ("/beams/fibres/geometry/orientation", serde_json::json!("aligned"), "beams.fibres.geometry.direction: required"),
+        ];
+        for (ptr, val, expect) in cases {
+            let mut v = suspension_json();
+            *v.pointer_mut(ptr).unwrap() = val;
+            let err = parse(v).err().unwrap_or_default();
+            assert!(err.contains(expect), "{ptr}: '{err}' should mention '{expect}'");
+        }
     }
 
     #[test]

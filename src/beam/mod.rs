@@ -8,7 +8,8 @@
 //! Layout: [`tf`] and [`sr`] are the element kernels (energy, residual,
 //! consistent tangent); [`system`] numbers DoFs, assembles, runs Newton,
 //! load stepping and time stepping; [`config`] is the `beamProperties`
-//! input (the `fbi verify beam-*` studies are in [`crate::verify::beam`]). [`ad`] and
+//! input (the `fbi verify beam-*` studies are in [`crate::verify::beam`]),
+//! with two generators: [`stent`] and the fibre [`suspension`]. [`ad`] and
 //! [`rotation`] are the dual-number and finite-rotation helpers the SR
 //! kernel is written with. [`contact`] is beam-to-beam point-to-point
 //! penalty contact (`contact { penalty ...; }` in beamProperties), part of
@@ -34,6 +35,7 @@ pub mod linear_frame;
 pub mod rotation;
 pub mod sr;
 pub mod stent;
+pub mod suspension;
 pub mod system;
 pub mod tf;
 
