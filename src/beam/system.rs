@@ -824,8 +824,12 @@ impl BeamSystem {
             })
             .collect();
         let mut r = vec![0.0; n];
+        // Room for every entry pushed below: growing a list of millions of
+        // entries (a suspension's) copies it and faults in fresh pages.
+        let extra = 9 * self.conditions.point_moments.len()
+            + ext.map_or(0, |e| e.d_force_d_x.len() + e.d_force_d_v.len());
         let mut trip: Vec<(usize, usize, f64)> =
-            Vec::with_capacity(contributions.iter().map(|c| c.0.len() * c.0.len()).sum());
+            Vec::with_capacity(contributions.iter().map(|c| c.0.len() * c.0.len()).sum::<usize>() + extra);
         for (dofs, f, k) in &contributions {
             let nd = dofs.len();
             for i in 0..nd {
@@ -1166,21 +1170,21 @@ impl BeamSystem {
     /// Solves K_ff delta_f = -R_f (prescribed entries of delta are zero).
     fn solve(&self, asm: &Assembly) -> Result<Vec<f64>, BeamError> {
         let nf = self.n_free;
-        let trip: Vec<Triplet<usize, usize, f64>> = asm
+        let free = &self.free;
+        let entries = asm
             .tangent
             .iter()
-            .filter_map(|&(i, j, v)| match (self.free[i], self.free[j]) {
-                (Some(a), Some(b)) => Some(Triplet::new(a, b, v)),
+            .filter_map(move |&(i, j, v)| match (free[i], free[j]) {
+                (Some(a), Some(b)) => Some((a, b, v)),
                 _ => None,
-            })
-            .collect();
+            });
         let mut rhs = vec![0.0; nf];
         for (i, f) in self.free.iter().enumerate() {
             if let Some(k) = f {
                 rhs[*k] = -asm.residual[i];
             }
         }
-        let x = solve_sparse(nf, &trip, &rhs)?;
+        let x = solve_by_components(nf, entries, &rhs)?;
         let mut delta = vec![0.0; self.n_dofs()];
         for (i, f) in self.free.iter().enumerate() {
             if let Some(k) = f {
@@ -1775,6 +1779,124 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
     [a[0] / n, a[1] / n, a[2] / n]
 }
 
+/// Components of at most this many unknowns are solved by a dense LU.
+const DENSE_COMPONENT: usize = 96;
+
+/// The connected components of the graph of a matrix's entries (rows and
+/// columns the same unknowns): per unknown its component, components
+/// numbered in the order of their smallest unknown, and their count.
+fn components(n: usize, entries: impl Iterator<Item = (usize, usize, f64)>) -> (Vec<usize>, usize) {
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    for (i, j, _) in entries {
+        let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+        if a != b {
+            // The smaller index stays the root.
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut id = vec![usize::MAX; n];
+    let mut count = 0;
+    for i in 0..n {
+        let r = root(&mut parent, i);
+        if id[r] == usize::MAX {
+            id[r] = count;
+            count += 1;
+        }
+        id[i] = id[r];
+    }
+    (id, count)
+}
+
+/// Solves an n x n system given by its entries (duplicates summed) one
+/// connected component at a time: beams that share no DoF and no tangent
+/// entry (no joint, no contact between them) are independent systems.
+/// One component (a single beam, or beams joined or in contact) is solved
+/// by [`solve_sparse`] exactly as the whole system was before; several are
+/// solved in parallel, each by a dense LU up to [`DENSE_COMPONENT`]
+/// unknowns and by [`solve_sparse`] above, so a suspension of N fibres
+/// costs N small factorisations instead of one of size N (and its entries
+/// are held once, bucketed by component, not as a global triplet list).
+pub fn solve_by_components<I>(n: usize, entries: I, rhs: &[f64]) -> Result<Vec<f64>, BeamError>
+where
+    I: Iterator<Item = (usize, usize, f64)> + Clone,
+{
+    use rayon::prelude::*;
+    let (id, count) = components(n, entries.clone());
+    if count <= 1 {
+        let trip: Vec<Triplet<usize, usize, f64>> = entries.map(|(i, j, v)| Triplet::new(i, j, v)).collect();
+        return solve_sparse(n, &trip, rhs);
+    }
+    // Unknowns of each component in increasing order, their local index,
+    // and the entries bucketed by component (counting sort: one flat array).
+    let mut start = vec![0usize; count + 1];
+    let mut local = vec![0u32; n];
+    for i in 0..n {
+        local[i] = start[id[i] + 1] as u32;
+        start[id[i] + 1] += 1;
+    }
+    for c in 0..count {
+        start[c + 1] += start[c];
+    }
+    let mut members = vec![0usize; n];
+    let mut fill = start.clone();
+    for i in 0..n {
+        members[fill[id[i]]] = i;
+        fill[id[i]] += 1;
+    }
+    let mut estart = vec![0usize; count + 1];
+    for (i, _, _) in entries.clone() {
+        estart[id[i] + 1] += 1;
+    }
+    for c in 0..count {
+        estart[c + 1] += estart[c];
+    }
+    let mut flat = vec![(0u32, 0u32, 0.0f64); estart[count]];
+    let mut efill = estart.clone();
+    for (i, j, v) in entries {
+        let c = id[i];
+        flat[efill[c]] = (local[i], local[j], v);
+        efill[c] += 1;
+    }
+    let solved: Vec<Vec<f64>> = (0..count)
+        .into_par_iter()
+        .with_min_len(16)
+        .map(|c| {
+            let m = &members[start[c]..start[c + 1]];
+            let e = &flat[estart[c]..estart[c + 1]];
+            let b: Vec<f64> = m.iter().map(|&i| rhs[i]).collect();
+            if m.len() > DENSE_COMPONENT {
+                let trip: Vec<Triplet<usize, usize, f64>> =
+                    e.iter().map(|&(i, j, v)| Triplet::new(i as usize, j as usize, v)).collect();
+                return solve_sparse(m.len(), &trip, &b);
+            }
+            let mut a = nalgebra::DMatrix::<f64>::zeros(m.len(), m.len());
+            for &(i, j, v) in e {
+                a[(i as usize, j as usize)] += v;
+            }
+            match a.lu().solve(&nalgebra::DVector::from_vec(b)) {
+                Some(x) if x.iter().all(|v| v.is_finite()) => Ok(x.as_slice().to_vec()),
+                _ => Err(BeamError::LinearSolver(
+                    "singular tangent (no solution); are rigid-body modes constrained?".into(),
+                )),
+            }
+        })
+        .collect::<Result<_, _>>()?;
+    let mut out = vec![0.0; n];
+    for (c, x) in solved.iter().enumerate() {
+        for (&i, v) in members[start[c]..start[c + 1]].iter().zip(x) {
+            out[i] = *v;
+        }
+    }
+    Ok(out)
+}
+
 /// Sparse LU solve of an n x n system given as triplets (duplicates summed).
 pub fn solve_sparse(
     n: usize,
@@ -1922,6 +2044,27 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn independent_blocks_solve_as_the_whole_system() {
+        // Two decoupled 2x2 blocks and a 1x1, given out of order: the same
+        // solution as one sparse LU, to round-off.
+        let e = [
+            (0, 0, 4.0), (3, 3, 2.0), (0, 2, 1.0), (2, 0, 1.0), (2, 2, 3.0),
+            (1, 1, 5.0), (3, 4, -1.0), (4, 3, -1.0), (4, 4, 6.0), (0, 0, 1.0),
+        ];
+        let trip: Vec<_> = e.iter().map(|&(i, j, v)| Triplet::new(i, j, v)).collect();
+        let rhs = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let (id, count) = components(5, e.iter().copied());
+        assert_eq!((id, count), (vec![0, 1, 0, 2, 2], 3));
+        let a = solve_by_components(5, e.iter().copied(), &rhs).unwrap();
+        let b = solve_sparse(5, &trip, &rhs).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-14, "{a:?} {b:?}");
+        }
+        let singular = [(0, 0, 1.0), (1, 1, 0.0)];
+        assert!(solve_by_components(2, singular.iter().copied(), &[1.0, 1.0]).is_err());
     }
 
     #[test]
