@@ -297,12 +297,11 @@ impl CouplingStepper {
         let now = coupler.coverage();
         let t = beams.system.state().time;
         let old = self.coverage.replace(now.clone()).unwrap_or_default();
+        let was: std::collections::HashMap<&str, CoverageState> =
+            old.iter().map(|o| (o.beam.as_str(), o.state())).collect();
         let mut notes = Vec::new();
         for c in &now {
-            let was = old
-                .iter()
-                .find(|o| o.beam == c.beam)
-                .map_or(CoverageState::Inside, |o| o.state());
+            let was = was.get(c.beam.as_str()).copied().unwrap_or(CoverageState::Inside);
             let what = match (was, c.state()) {
                 (a, b) if a == b => continue,
                 (CoverageState::Inside, CoverageState::Partly) => "began to leave the fluid mesh",

@@ -17,6 +17,7 @@ use std::ops::Range;
 use std::time::Instant;
 
 use nalgebra::Vector3;
+use rayon::prelude::*;
 use thiserror::Error;
 
 use super::penalty::{coupling_points, CouplingPoint, PenaltyMatrices, ScalarTriplets};
@@ -106,6 +107,85 @@ struct CoupledBeam {
     /// Cross-section radius (set by [`Coupler::with_radii`]).
     radius: f64,
     geometry: Option<BeamGeometry>,
+}
+
+impl CoupledBeam {
+    /// Searches, segments and integrates the beam in `state` anew; the
+    /// seconds of search, segmentation and integration.
+    fn rebuild(
+        &mut self,
+        mesh: &HexMesh,
+        bins: &CellBins,
+        system: &BeamSystem,
+        state: &BeamState,
+        params: &CouplerParams,
+        vectors: &[[usize; 4]],
+    ) -> Result<[f64; 3], CouplingError> {
+        let b = self;
+        let curves: Vec<HermiteElement> = b
+            .elements
+            .clone()
+            .map(|e| system.element_hermite(e, state))
+            .collect();
+        let t0 = Instant::now();
+        let radius = b.radius;
+        let lines = SectionLines::new(&curves, |_| radius, &params.section);
+        let pairs = search(mesh, bins, &lines.curves, &params.search).map_err(|source| {
+            CouplingError::Search {
+                beam: b.name.clone(),
+                source,
+            }
+        })?;
+        let t1 = Instant::now();
+        let seg = segment(mesh, bins, &lines.curves, &pairs, &params.segment).map_err(|source| {
+            CouplingError::Segment {
+                beam: b.name.clone(),
+                source,
+            }
+        })?;
+        let t2 = Instant::now();
+        let ip = integration_points(mesh, &lines.curves, &seg, &params.project).map_err(|source| {
+            CouplingError::Project {
+                beam: b.name.clone(),
+                source,
+            }
+        })?;
+        let first = b.elements.start;
+        let local = coupling_points(&seg, &ip, &lines, &curves);
+        let matrices = assemble_by_segment(mesh, &curves, |e| vectors[first + e], &local);
+        let points: Vec<CouplingPoint> = local
+            .into_iter()
+            .map(|p| CouplingPoint {
+                element: p.element + first,
+                ..p
+            })
+            .collect();
+        let times = [
+            (t1 - t0).as_secs_f64(),
+            (t2 - t1).as_secs_f64(),
+            t2.elapsed().as_secs_f64(),
+        ];
+        b.geometry = Some(BeamGeometry {
+            snapshot: b.dofs.iter().map(|&d| state.x[d]).collect(),
+            pairs: pairs.len(),
+            segments: seg.segments.len(),
+            shared_segments: seg
+                .segments
+                .iter()
+                .filter(|s| !s.shared_with.is_empty())
+                .count(),
+            uncovered_length: seg
+                .uncovered_length
+                .iter()
+                .zip(&lines.fraction)
+                .map(|(l, f)| l * f)
+                .sum(),
+            coupled_length: points.iter().map(|p| p.weight).sum(),
+            points,
+            matrices,
+        });
+        Ok(times)
+    }
 }
 
 /// What one [`Coupler::update`] did (times in seconds).
@@ -304,84 +384,45 @@ impl Coupler {
         self.check_radii()?;
         let mut st = GeometryStats::default();
         let tol = self.params.move_tol * self.scale;
-        let mut changed = false;
-        for b in &mut self.beams {
-            let moved = match &b.geometry {
+        let moved: Vec<bool> = self
+            .beams
+            .iter()
+            .map(|b| match &b.geometry {
                 None => true,
                 Some(g) => b
                     .dofs
                     .iter()
                     .zip(&g.snapshot)
                     .any(|(&d, &x0)| !((state.x[d] - x0).abs() <= tol)),
-            };
-            if !moved {
-                st.reused += 1;
-                continue;
-            }
-            st.searched += 1;
-            changed = true;
-            let curves: Vec<HermiteElement> = b
-                .elements
-                .clone()
-                .map(|e| system.element_hermite(e, state))
-                .collect();
-            let t0 = Instant::now();
-            let radius = b.radius;
-            let lines = SectionLines::new(&curves, |_| radius, &self.params.section);
-            let pairs =
-                search(mesh, bins, &lines.curves, &self.params.search).map_err(|source| {
-                    CouplingError::Search {
-                        beam: b.name.clone(),
-                        source,
-                    }
-                })?;
-            let t1 = Instant::now();
-            let seg = segment(mesh, bins, &lines.curves, &pairs, &self.params.segment).map_err(
-                |source| CouplingError::Segment {
-                    beam: b.name.clone(),
-                    source,
-                },
-            )?;
-            let t2 = Instant::now();
-            let ip = integration_points(mesh, &lines.curves, &seg, &self.params.project).map_err(
-                |source| CouplingError::Project {
-                    beam: b.name.clone(),
-                    source,
-                },
-            )?;
-            let first = b.elements.start;
-            let vectors = &self.element_vectors;
-            let local = coupling_points(&seg, &ip, &lines, &curves);
-            let matrices = assemble_by_segment(mesh, &curves, |e| vectors[first + e], &local);
-            let points: Vec<CouplingPoint> = local
-                .into_iter()
-                .map(|p| CouplingPoint {
-                    element: p.element + first,
-                    ..p
-                })
-                .collect();
-            st.t_search += (t1 - t0).as_secs_f64();
-            st.t_segment += (t2 - t1).as_secs_f64();
-            st.t_integrate += t2.elapsed().as_secs_f64();
-            b.geometry = Some(BeamGeometry {
-                snapshot: b.dofs.iter().map(|&d| state.x[d]).collect(),
-                pairs: pairs.len(),
-                segments: seg.segments.len(),
-                shared_segments: seg
-                    .segments
-                    .iter()
-                    .filter(|s| !s.shared_with.is_empty())
-                    .count(),
-                uncovered_length: seg
-                    .uncovered_length
-                    .iter()
-                    .zip(&lines.fraction)
-                    .map(|(l, f)| l * f)
-                    .sum(),
-                coupled_length: points.iter().map(|p| p.weight).sum(),
-                points,
-                matrices,
-            });
+            })
+            .collect();
+        st.searched = moved.iter().filter(|m| **m).count();
+        st.reused = moved.len() - st.searched;
+        let changed = st.searched > 0;
+        // The moved beams in parallel, one task per beam: the stages'
+        // own parallel loops then run inside the task (a fibre's handful of
+        // elements is no work to spread over threads). Each beam's result
+        // does not depend on the order. The stage times are the beams'
+        // sums scaled to the wall time of the whole loop.
+        let wall = Instant::now();
+        let (params, vectors) = (&self.params, &self.element_vectors);
+        let times: Vec<[f64; 3]> = self
+            .beams
+            .par_iter_mut()
+            .zip(moved.par_iter())
+            .filter(|(_, m)| **m)
+            .map(|(b, _)| b.rebuild(mesh, bins, system, state, params, vectors))
+            .collect::<Vec<_>>()
+            .into_iter()
+            // The first failing beam in input order, as a serial loop.
+            .collect::<Result<_, _>>()?;
+        let wall = wall.elapsed().as_secs_f64();
+        let sum: f64 = times.iter().flatten().sum();
+        let share = if sum > 0.0 { wall / sum } else { 0.0 };
+        for t in &times {
+            st.t_search += t[0] * share;
+            st.t_segment += t[1] * share;
+            st.t_integrate += t[2] * share;
         }
         if changed {
             let t = Instant::now();
@@ -417,12 +458,15 @@ impl Coupler {
     /// last update. Beams not updated yet are left out.
     pub fn coverage(&self) -> Vec<Coverage> {
         let mut out: Vec<Coverage> = Vec::new();
+        // Entry of each base name: a lookup, not a scan, with many beams.
+        let mut index: std::collections::HashMap<&str, usize> = Default::default();
         for b in &self.beams {
             let Some(g) = &b.geometry else { continue };
             let name = base_name(&b.name);
-            let i = match out.iter().position(|c| c.beam == name) {
-                Some(i) => i,
+            let i = match index.get(name) {
+                Some(&i) => i,
                 None => {
+                    index.insert(name, out.len());
                     out.push(Coverage {
                         beam: name.to_string(),
                         coupled: 0.0,
@@ -445,10 +489,18 @@ impl Coupler {
         algorithm: super::config::Algorithm,
     ) -> Vec<String> {
         let mut out = Vec::new();
-        let mut names: Vec<&str> = self.beams.iter().map(|b| base_name(&b.name)).collect();
-        names.dedup();
-        for name in names {
-            let beams = || self.beams.iter().filter(|b| base_name(&b.name) == name);
+        // The beams of each base name (a polyline's or a suspension's
+        // pieces are consecutive), in input order.
+        let mut groups: Vec<(&str, Vec<&CoupledBeam>)> = Vec::new();
+        for b in &self.beams {
+            let name = base_name(&b.name);
+            match groups.last_mut() {
+                Some((n, list)) if *n == name => list.push(b),
+                _ => groups.push((name, vec![b])),
+            }
+        }
+        for (name, list) in groups {
+            let beams = || list.iter().copied();
             let radius = beams().map(|b| b.radius).fold(0.0, f64::max);
             let sizes = beams()
                 .filter_map(|b| b.geometry.as_ref())
