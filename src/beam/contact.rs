@@ -391,17 +391,21 @@ fn free_ends<S: ContactBeams + ?Sized>(sys: &S, body: &[Option<usize>]) -> Vec<[
             sys.element_reference(r.end - 1).d2,
         ]
     };
+    // The beams of each body: an end is compared with its own body's
+    // beams only (a suspension of N fibres, N bodies, is then linear in N).
+    let mut members: std::collections::HashMap<usize, Vec<usize>> = Default::default();
+    for (b, id) in body.iter().enumerate() {
+        if let Some(id) = id {
+            members.entry(*id).or_default().push(b);
+        }
+    }
     (0..sys.n_beams())
         .map(|b| {
             let [p0, p1] = ends(b);
             let tol = 1e-9 * (p1 - p0).norm().max(f64::MIN_POSITIVE);
+            let same = body[b].and_then(|id| members.get(&id)).map_or(&[][..], |v| v.as_slice());
             let shared = |p: Vector3<f64>| {
-                (0..sys.n_beams()).any(|o| {
-                    o != b
-                        && body[o].is_some()
-                        && body[o] == body[b]
-                        && ends(o).iter().any(|q| (q - p).norm() <= tol)
-                })
+                same.iter().any(|&o| o != b && ends(o).iter().any(|q| (q - p).norm() <= tol))
             };
             [!shared(p0), !shared(p1)]
         })
@@ -436,8 +440,14 @@ impl BeamContact {
         &self.radius
     }
 
-    /// Element pairs of different bodies whose grown boxes overlap (sweep
-    /// along x), without pairs that share DoFs (joined elements).
+    /// Element pairs of different bodies whose grown boxes overlap, without
+    /// pairs that share DoFs (joined elements), sorted. The boxes are
+    /// binned in a uniform grid of cells twice their mean largest edge; a
+    /// pair is tested in the cells both boxes touch and kept only in the
+    /// cell of the larger of their lower corners (one cell of their
+    /// overlap), so each pair is found once and the search is linear in the
+    /// number of elements for beams spread in space (a sweep along one axis
+    /// is not: every box overlaps all others in x across a suspension).
     pub fn candidates<S: ContactBeams + ?Sized>(&self, sys: &S, st: &S::State) -> Vec<[usize; 2]> {
         let mut boxes: Vec<(usize, usize, [f64; 3], [f64; 3])> = Vec::new();
         for bi in 0..sys.n_beams() {
@@ -447,6 +457,67 @@ impl BeamContact {
                 boxes.push((e, body, lo, hi));
             }
         }
+        let finite = |b: &(usize, usize, [f64; 3], [f64; 3])| b.2.iter().chain(&b.3).all(|v| v.is_finite());
+        if boxes.len() < 2 || !boxes.iter().all(finite) {
+            return Self::candidates_sweep(sys, boxes);
+        }
+        let edge = |b: &(usize, usize, [f64; 3], [f64; 3])| (0..3).map(|c| b.3[c] - b.2[c]).fold(0.0, f64::max);
+        let mean = boxes.iter().map(edge).sum::<f64>() / boxes.len() as f64;
+        let mut origin = [f64::INFINITY; 3];
+        let mut top = [f64::NEG_INFINITY; 3];
+        for b in &boxes {
+            for c in 0..3 {
+                origin[c] = origin[c].min(b.2[c]);
+                top[c] = top[c].max(b.3[c]);
+            }
+        }
+        // At most 2^20 cells along an axis keeps keys exact.
+        let span = (0..3).map(|c| top[c] - origin[c]).fold(0.0, f64::max);
+        let cell = (2.0 * mean).max(span / 1048576.0).max(f64::MIN_POSITIVE);
+        let key = |p: &[f64; 3]| -> [i64; 3] { std::array::from_fn(|c| ((p[c] - origin[c]) / cell).floor() as i64) };
+        let mut grid: std::collections::HashMap<[i64; 3], Vec<u32>> = Default::default();
+        for (k, b) in boxes.iter().enumerate() {
+            let (a, z) = (key(&b.2), key(&b.3));
+            for i in a[0]..=z[0] {
+                for j in a[1]..=z[1] {
+                    for l in a[2]..=z[2] {
+                        grid.entry([i, j, l]).or_default().push(k as u32);
+                    }
+                }
+            }
+        }
+        let mut out = Vec::new();
+        for (cell_key, list) in &grid {
+            for (n, &i) in list.iter().enumerate() {
+                let (ei, bi, lo, hi) = boxes[i as usize];
+                for &j in &list[n + 1..] {
+                    let (ej, bj, lo2, hi2) = boxes[j as usize];
+                    if bi == bj || (0..3).any(|c| lo2[c] > hi[c] || lo[c] > hi2[c]) {
+                        continue;
+                    }
+                    let corner: [f64; 3] = std::array::from_fn(|c| lo[c].max(lo2[c]));
+                    if key(&corner) != *cell_key {
+                        continue;
+                    }
+                    let (da, db) = (sys.element_centreline_dofs(ei), sys.element_centreline_dofs(ej));
+                    if da.iter().any(|d| db.contains(d)) {
+                        continue;
+                    }
+                    out.push(if ei < ej { [ei, ej] } else { [ej, ei] });
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+
+    /// The pairs of [`Self::candidates`] by a sweep along x: for boxes
+    /// that are not all finite (every comparison with NaN fails, so such a
+    /// box pairs as the sweep meets it) and trivial sets.
+    fn candidates_sweep<S: ContactBeams + ?Sized>(
+        sys: &S,
+        mut boxes: Vec<(usize, usize, [f64; 3], [f64; 3])>,
+    ) -> Vec<[usize; 2]> {
         boxes.sort_by(|a, b| a.2[0].total_cmp(&b.2[0]));
         let mut out = Vec::new();
         for i in 0..boxes.len() {
@@ -690,6 +761,36 @@ mod tests {
         b.d2 += g(6);
         b.t2 += g(7);
         (a, b)
+    }
+
+    #[test]
+    fn grid_candidates_are_the_sweep_candidates() {
+        // 400 random fibres of 3 elements, dense enough for many overlaps.
+        let v = serde_json::json!({
+            "beams": { "f": {
+                "element": "TF",
+                "geometry": { "type": "suspension", "count": 400, "length": 0.2, "elements": 3,
+                    "region": { "min": [0, 0, 0], "max": [1, 1, 1] }, "orientation": "random", "seed": 5 },
+                "material": { "E": 1e5, "rho": 1.0 },
+                "section": { "radius": 0.01 }
+            }},
+            "contact": { "penalty": 1e3 }
+        });
+        let cfg: crate::beam::BeamProperties = serde_json::from_value(v).unwrap();
+        let m = crate::beam::BeamModel::from_config(&cfg).unwrap();
+        let (sys, st) = (&m.system, m.system.state());
+        let c = sys.contact().unwrap();
+        let grid = c.candidates(sys, st);
+        let mut boxes = Vec::new();
+        for bi in 0..sys.n_beams() {
+            for e in sys.beam_elements(bi) {
+                let (lo, hi) = element_box(&ContactBeams::element_hermite(sys, e, st), c.radius[bi]);
+                boxes.push((e, c.body[bi].unwrap(), lo, hi));
+            }
+        }
+        let sweep = BeamContact::candidates_sweep(sys, boxes);
+        assert!(grid.len() > 100, "{}", grid.len());
+        assert_eq!(grid, sweep);
     }
 
     #[test]
