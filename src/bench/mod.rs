@@ -76,6 +76,11 @@ pub fn tasks() -> Vec<Task> {
             run: linalg::bench_saddle,
         },
         Task { name: "step-cost", about: "obstacle 96x32x32: wall time per step (first, median) and peak memory, native vs OpenFOAM side by side (FBI_BENCH_STEP_NATIVE/OPENFOAM steps, FBI_BENCH_STEP_SMALL=1: 24x8x8)", run: scenes::bench_step_cost },
+        Task {
+            name: "suspension",
+            about: "fibre suspension 48x16x16 (fluidToBeam): beams + coupling ms per step for N = 10 .. 10,000 fibres, power-law exponent, us per fibre per step, peak memory per fibre (FBI_BENCH_SUSPENSION_N, _STEPS)",
+            run: scenes::bench_suspension,
+        },
         Task { name: "stability", about: "stress suite: penalty, time step, viscosity, beam stiffness, fibre density sweeps; divergence detected and reported, no silent NaN (FBI_STABILITY_KEEP=1 keeps the run directories)", run: stability::bench_stability },
     ]
 }

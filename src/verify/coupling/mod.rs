@@ -15,11 +15,17 @@ pub use penalty_obstacle::*;
 
 /// Least-squares slope of log y against log x.
 pub fn log_slope(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len() as f64;
     let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
     let ly: Vec<f64> = y.iter().map(|v| v.ln()).collect();
-    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
-    let num: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let den: f64 = lx.iter().map(|a| (a - mx) * (a - mx)).sum();
-    num / den
+    linear_fit(&lx, &ly).0
+}
+
+/// Least-squares (slope, intercept) of y against x.
+pub fn linear_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let num: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let den: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    let slope = num / den;
+    (slope, my - slope * mx)
 }
