@@ -43,6 +43,11 @@ pub fn tasks() -> Vec<Task> {
         run: coupling::penalty_fiber,
     });
     v.push(Task {
+        name: "fibre-shear",
+        about: "coupling: stiff free fibre in prescribed simple shear turns as Jeffery's slender-body limit, cot phi = cot phi_0 + gamma_dot t",
+        run: coupling::fibre_shear,
+    });
+    v.push(Task {
         name: "lattice-segments",
         about: "coupling: paper-sized rotating lattice (1,200 elements, 114,688 hexes), segments per step over a quarter turn",
         run: coupling::lattice_segments,

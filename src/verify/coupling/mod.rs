@@ -1,14 +1,16 @@
 //! Verifications of the penalty coupling (`fbi verify penalty-*`,
-//! `fbi verify lattice-segments`).
+//! `fbi verify lattice-segments`, `fbi verify fibre-shear`).
 //!
 //! One worked example per file; the case-copy helpers they share are in
 //! [`crate::verify::cases`]. The coupling-cost benchmark lives in
 //! [`crate::bench::scenes`].
 
+mod fibre_shear;
 mod lattice_segments;
 mod penalty_fiber;
 mod penalty_obstacle;
 
+pub use fibre_shear::fibre_shear;
 pub use lattice_segments::*;
 pub use penalty_fiber::*;
 pub use penalty_obstacle::*;
