@@ -1,7 +1,7 @@
 //! Cheap versions of `fbi verify penalty-obstacle` and `penalty-fiber`:
 //! the penalty constraint converges like 1/eps, the penalty force
 //! converges, the 4C tip-node check holds, the fibre lags the flow by
-//! rho A u' / eps.
+//! rho A u' / eps; and `fbi verify fibre-shear` in full.
 
 use fbi::coupling::config::BeamForceWeighting;
 use fbi::verify::coupling::*;
@@ -37,5 +37,14 @@ fn fibre_velocity_error_falls_like_one_over_eps() {
     )
     .unwrap();
     let r = fiber_report("fiber-small", &sweep);
+    assert!(r.passed, "{}", r.to_table());
+}
+
+/// `fbi verify fibre-shear` in full (1-2 s): a stiff fibre in simple shear
+/// follows cot phi = cot phi_0 + gamma_dot t to 1e-2 rad, straight and
+/// centred.
+#[test]
+fn a_stiff_fibre_in_shear_turns_as_the_slender_body_limit() {
+    let r = fibre_shear().unwrap();
     assert!(r.passed, "{}", r.to_table());
 }

@@ -1,6 +1,7 @@
 //! Cheap versions of `fbi bench coupling-cost`, `fbi bench
-//! obstacle-convergence` (native and OpenFOAM columns) and `fbi bench
-//! step-cost`: the correctness parts (not the timings).
+//! obstacle-convergence` (native and OpenFOAM columns), `fbi bench
+//! step-cost` and `fbi bench suspension`: the correctness parts (not the
+//! timings).
 
 mod common;
 
@@ -8,12 +9,38 @@ use std::path::Path;
 
 use fbi::bench::scenes::openfoam::{openfoam_convergence, openfoam_unavailable, FoamSteadyParams};
 use fbi::bench::scenes::step_cost::{cost_table, step_cost, StepCostParams};
-use fbi::bench::scenes::{convergence_study, convergence_table, lattice_cost, line_l2, LINE_SAMPLES};
+use fbi::bench::scenes::{
+    convergence_study, convergence_table, lattice_cost, line_l2, LINE_SAMPLES,
+};
 
 fn case(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("foam-cases")
         .join(name)
+}
+
+#[test]
+fn suspension_run_reports_its_stages_and_memory() {
+    let r = fbi::bench::scenes::suspension::run_suspension(
+        &common::fbi_bin(),
+        &case("suspension"),
+        10,
+        2,
+    )
+    .unwrap();
+    assert_eq!((r.fibres, r.beam_elements, r.steps), (10, 30, 2));
+    assert!(
+        r.beams_ms > 0.0 && r.geometry_ms > 0.0 && r.fluid_ms > 0.0,
+        "{r:?}"
+    );
+    assert!(
+        r.non_fluid_ms >= r.beams_coupling_ms * 0.5 && r.peak_bytes > 0,
+        "{r:?}"
+    );
+    assert!(
+        r.coupling_iterations >= 1.0 && r.us_per_fibre.is_finite(),
+        "{r:?}"
+    );
 }
 
 #[test]
