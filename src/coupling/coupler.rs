@@ -426,16 +426,21 @@ impl Coupler {
         }
         if changed {
             let t = Instant::now();
+            // The old combined lists go before the new ones are built, and
+            // each new one is allocated at its size: with many beams these
+            // lists are the coupling's largest allocation.
+            self.matrices = PenaltyMatrices::default();
             let gs: Vec<&BeamGeometry> = self
                 .beams
                 .iter()
                 .filter_map(|b| b.geometry.as_ref())
                 .collect();
-            let cat = |f: fn(&PenaltyMatrices) -> &ScalarTriplets| ScalarTriplets {
-                entries: gs
-                    .iter()
-                    .flat_map(|g| f(&g.matrices).entries.iter().copied())
-                    .collect(),
+            let cat = |f: fn(&PenaltyMatrices) -> &ScalarTriplets| {
+                let mut entries = Vec::with_capacity(gs.iter().map(|g| f(&g.matrices).entries.len()).sum());
+                for g in &gs {
+                    entries.extend_from_slice(&f(&g.matrices).entries);
+                }
+                ScalarTriplets { entries }
             };
             self.matrices = PenaltyMatrices {
                 k_ff: cat(|m| &m.k_ff),
@@ -602,12 +607,13 @@ impl Coupler {
     /// eps K_BB expanded to scalar DoF triplets, times `w`.
     pub fn beam_damping(&self, w: f64) -> Vec<(usize, usize, f64)> {
         let s = w * self.penalty;
-        self.matrices
-            .k_bb
-            .entries
-            .iter()
-            .flat_map(|&(i, j, v)| (0..3).map(move |c| (3 * i + c, 3 * j + c, s * v)))
-            .collect()
+        let k_bb = &self.matrices.k_bb.entries;
+        let mut out = Vec::with_capacity(3 * k_bb.len());
+        out.extend(
+            k_bb.iter()
+                .flat_map(|&(i, j, v)| (0..3).map(move |c| (3 * i + c, 3 * j + c, s * v))),
+        );
+        out
     }
 
     /// Velocity mismatch along the beams at the Gauss points: the L2 norm
