@@ -215,9 +215,11 @@ mod tests {
         let phi0 = 1.0f64;
         let slender = (1.0 / (1.0 / phi0.tan() + 2.0)).atan();
         assert!((jeffery_angle(phi0, 1e4, 2.0, 2000) - slender).abs() < 1e-6);
-        // A full orbit turns phi by -pi in T = 2 pi (r_e + 1/r_e).
+        // One period T = 2 pi (r_e + 1/r_e) turns phi by -2 pi (half of it
+        // turns the fibre end over end, p to -p).
         let re = 3.0;
         let t = 2.0 * std::f64::consts::PI * (re + 1.0 / re);
-        assert!((jeffery_angle(phi0, re, t, 20000) - (phi0 - std::f64::consts::PI)).abs() < 1e-8);
+        let turned = jeffery_angle(phi0, re, t, 20000) - phi0;
+        assert!((turned + 2.0 * std::f64::consts::PI).abs() < 1e-8, "{turned}");
     }
 }
