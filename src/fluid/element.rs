@@ -87,6 +87,9 @@ pub(crate) struct KernelParams {
     /// same form; on 4C's two-way obstacle test this one does not move fbi
     /// towards 4C's values: `fbi verify 4c-twoway-obstacle`.)
     pub conservative: bool,
+    /// tau from the velocity at the element centre (4C's `EVALUATION_TAU
+    /// element_center`) instead of at each Gauss point.
+    pub tau_at_centre: bool,
 }
 
 /// The element length h in tau (4C's `CHARELELENGTH_PC`): the diameter
@@ -387,6 +390,14 @@ pub(crate) fn element_kernel_with(
     let sigma_tau = p.sigma_tau();
     let (rho, mu, th) = (p.rho, p.mu, p.theta);
     let rdt = rho * p.inv_dt;
+    // The element centre's velocity (N_l = 1/8 there) for tau_at_centre.
+    let mut u_centre = [0.0; 3];
+    for l in 0..8 {
+        for i in 0..3 {
+            u_centre[i] += 0.125 * e.q[l][i];
+        }
+    }
+    let speed_centre = (u_centre[0] * u_centre[0] + u_centre[1] * u_centre[1] + u_centre[2] * u_centre[2]).sqrt();
     for g in 0..8 {
         let n = shape[g];
         let dx = &geo.dx[g];
@@ -417,7 +428,13 @@ pub(crate) fn element_kernel_with(
         // Without convection the advective velocity is zero (Stokes).
         let cv = if p.convection { 1.0 } else { 0.0 };
         let newton = p.newton && p.convection;
-        let (tau_m, tau_c) = tau(rho, mu, sigma_tau, h, speed);
+        // The speed tau sees, its velocity and d u_tau / d u_b (N_b(x_g) or 1/8).
+        let (speed_tau, u_tau, n_tau) = if p.tau_at_centre && p.convection {
+            (speed_centre, u_centre, [0.125; 8])
+        } else {
+            (speed, u, n)
+        };
+        let (tau_m, tau_c) = tau(rho, mu, sigma_tau, h, speed_tau);
         let tau_m_supg = if p.supg { tau_m } else { 0.0 };
         let tau_p = if p.pspg { tau_m / rho } else { 0.0 };
         let tau_c = if p.grad_div { tau_c } else { 0.0 };
@@ -456,14 +473,15 @@ pub(crate) fn element_kernel_with(
                 w * (n[l] * div + tau_p * (dx[l][0] * rm[0] + dx[l][1] * rm[1] + dx[l][2] * rm[2]));
         }
         let Some(k) = k.as_deref_mut() else { continue };
-        if newton && speed > 0.0 {
+        if newton && speed_tau > 0.0 {
             // tau(|u|) linearised: d r / d tau times d tau / d u_b, with
-            // d|u|/du_j = u_j / |u| at the Gauss point and du/du_b = N_b.
-            let (dtm, dtc) = tau_speed_derivative(rho, mu, sigma_tau, h, speed);
+            // d|u|/du_j = u_j / |u| where tau is evaluated and du/du_b = N_b
+            // there.
+            let (dtm, dtc) = tau_speed_derivative(rho, mu, sigma_tau, h, speed_tau);
             let dm = if p.supg { dtm } else { 0.0 };
             let dp = if p.pspg { dtm / rho } else { 0.0 };
             let dc = if p.grad_div { dtc } else { 0.0 };
-            let unit = [u[0] / speed, u[1] / speed, u[2] / speed];
+            let unit = [u_tau[0] / speed_tau, u_tau[1] / speed_tau, u_tau[2] / speed_tau];
             for an in 0..8 {
                 let mut s = [0.0; 4];
                 for i in 0..3 {
@@ -474,7 +492,7 @@ pub(crate) fn element_kernel_with(
                     let row = &mut k[4 * an + i];
                     for bn in 0..8 {
                         for j in 0..3 {
-                            row[4 * bn + j] += si * unit[j] * n[bn];
+                            row[4 * bn + j] += si * unit[j] * n_tau[bn];
                         }
                     }
                 }
@@ -585,6 +603,7 @@ mod tests {
             convection: true,
             h_factor: 1.0,
             conservative: false,
+            tau_at_centre: false,
         }
     }
 
@@ -653,6 +672,7 @@ mod tests {
                 convection: true,
                 h_factor: 1.0,
             conservative: false,
+            tau_at_centre: false,
             };
             let mut r = [0.0; 32];
             element_kernel(&p, &e, &mut r, None);
@@ -683,6 +703,7 @@ mod tests {
             convection: true,
             h_factor: 1.0,
             conservative: false,
+            tau_at_centre: false,
         };
         let (worst, row, col) = worst_fd_difference(&p, 0..32);
         assert!(worst < 1e-7, "row {row} col {col}: {worst:e}");
@@ -704,6 +725,21 @@ mod tests {
     /// difference quotients too, and its residual differs from the
     /// convective form's by rho u div u only (zero for a divergence-free
     /// linear field).
+    /// tau from the element centre's velocity: the Jacobian (with d tau /
+    /// d u_b through the centre) matches the difference quotients.
+    #[test]
+    fn tau_at_centre_jacobian() {
+        for conservative in [false, true] {
+            let p = KernelParams {
+                tau_at_centre: true,
+                conservative,
+                ..convective_params(TauTime::WithDt)
+            };
+            let (worst, row, col) = worst_fd_difference(&p, 0..32);
+            assert!(worst < 1e-7, "row {row} col {col}: {worst:e}");
+        }
+    }
+
     #[test]
     fn conservative_form_jacobian_and_residual() {
         let p = KernelParams {

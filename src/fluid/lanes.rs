@@ -249,6 +249,7 @@ mod tests {
                 convection,
                 h_factor: if convection { 1.0 } else { 0.806 },
                 conservative: false,
+                tau_at_centre: false,
             };
             let mut lanes = [[0.0; LANES]; 32];
             residual_lanes(&p, &d, [&geos[0], &geos[1], &geos[2], &geos[3]], &mut lanes);

@@ -81,6 +81,9 @@ pub struct Stabilisation {
     pub tau_time: TauTime,
     /// The element length in tau.
     pub length: ElementLength,
+    /// tau from the velocity at the element centre (4C's `EVALUATION_TAU
+    /// element_center`) instead of at every Gauss point.
+    pub tau_at_centre: bool,
 }
 
 impl Default for Stabilisation {
@@ -91,6 +94,7 @@ impl Default for Stabilisation {
             grad_div: true,
             tau_time: TauTime::WithDt,
             length: ElementLength::VolumeEquivalentDiameter,
+            tau_at_centre: false,
         }
     }
 }
@@ -1001,6 +1005,7 @@ impl FluidSolver {
             convection: self.params.convection,
             h_factor: s.length.factor(),
             conservative: self.params.conservative,
+            tau_at_centre: s.tau_at_centre,
         }
     }
 
@@ -1332,10 +1337,10 @@ impl FluidSolver {
                 f_old,
             }
         };
-        if !jacobian && !kp.conservative {
+        if !jacobian && !kp.conservative && !kp.tau_at_centre {
             // The residual alone: LANES cells per kernel call (bit-identical
             // to the scalar kernel, see `lanes`; the lanes have the
-            // convective form only).
+            // convective form and tau at the Gauss points only).
             for colour in &pat.colours {
                 colour.par_chunks(LANES).for_each(|group| {
                     let mut d = LaneData::zero();

@@ -319,48 +319,70 @@ const TWOWAY_BEAMS: &str = "beams { beam { element TF; geometry { type line; sta
 /// the same family with the volume-equivalent diameter at every Gauss
 /// point and the convective form. Against 4C's values fbi is 1.7e-4 off
 /// (relative) in u_x at the tip node and 8.5e-7 in the tip's x
-/// displacement. Three runs probe the known differences (in the detail):
-/// the element length changes nothing (at dt = 1e-3 tau_M is about
-/// theta dt, h cancels), fbi's conservative form leaves u_x where it was
-/// and moves the small u_y further off, and fbi's own second tau variant
-/// (without dt) moves u_x by 1.6e-1: the stabilisation's influence is
-/// three orders above the difference to 4C, whose cause is not isolated
-/// (tau at the element centre is the untested candidate). The checks are
-/// stated relative tolerances: 1e-3 on u_x and the x displacement, 5e-2 on
-/// the small cross-stream components (u_y ~ 1e-7, 2.5 % off; y
-/// displacement 7e-10, 0.1 % off), 4C's own on z (zero by symmetry in
-/// both).
+/// displacement. Four runs probe the known fluid differences (in the
+/// detail): 4C's element length, the conservative form, tau at the element
+/// centre, and all three together each move u_x by less than 3e-6
+/// relative (at dt = 1e-3 tau_M is about theta dt, h cancels); only fbi's
+/// other tau variant (without dt) moves it, by 1.7e-1. The stabilisation
+/// details are therefore not the cause. The prime suspect is the coupling
+/// integral: this 4C test sets `GEOMETRY_PAIR_STRATEGY
+/// gauss_point_projection_boundary_segmentation` (the Gauss points of each
+/// whole beam element projected into the cells, segmented only at the
+/// domain boundary), fbi segments every element at the cell faces (the
+/// beam element over y in [-0.3, -0.2] crosses the face y = -0.25, where
+/// 4C's rule is inexact); 4C's fluid-obstacle test uses segmentation and
+/// matches to its tolerance. fbi has no unsegmented rule to run it with.
+/// The checks are stated relative tolerances: 1e-3 on u_x and the x
+/// displacement, 5e-2 on the small cross-stream components (u_y ~ 1e-7,
+/// 2.5 % off; y displacement 7e-10, 0.1 % off), 4C's own on z (zero by
+/// symmetry in both).
 pub fn fourc_twoway_obstacle() -> anyhow::Result<Report> {
-    let solve =
-        |tau_time, length, conservative| -> anyhow::Result<(Outcome, Vector3<f64>, Vector3<f64>)> {
-            let (mesh, bcs) = obstacle_channel();
-            let out = run(Setup {
-                mesh,
-                bcs,
-                theta: 1.0,
-                stabilisation: Stabilisation {
-                    tau_time,
-                    length,
-                    ..Default::default()
-                },
-                conservative,
-                beams: TWOWAY_BEAMS,
-                steps: 2,
-                dt: 1e-3,
-            })?;
-            let u = out.fluid_velocity([0.0; 3])?;
-            let d = out.beam_displacement(5);
-            Ok((out, u, d))
-        };
+    let solve = |tau_time,
+                 length,
+                 conservative,
+                 tau_at_centre|
+     -> anyhow::Result<(Outcome, Vector3<f64>, Vector3<f64>)> {
+        let (mesh, bcs) = obstacle_channel();
+        let out = run(Setup {
+            mesh,
+            bcs,
+            theta: 1.0,
+            stabilisation: Stabilisation {
+                tau_time,
+                length,
+                tau_at_centre,
+                ..Default::default()
+            },
+            conservative,
+            beams: TWOWAY_BEAMS,
+            steps: 2,
+            dt: 1e-3,
+        })?;
+        let u = out.fluid_velocity([0.0; 3])?;
+        let d = out.beam_displacement(5);
+        Ok((out, u, d))
+    };
     let ved = ElementLength::VolumeEquivalentDiameter;
-    let (out, u, d) = solve(TauTime::WithDt, ved, false)?;
+    let rov = ElementLength::RootOfVolume;
+    let (out, u, d) = solve(TauTime::WithDt, ved, false, false)?;
     let probes = [
+        ("root_of_volume", solve(TauTime::WithDt, rov, false, false)?),
         (
-            "root_of_volume",
-            solve(TauTime::WithDt, ElementLength::RootOfVolume, false)?,
+            "conservative_form",
+            solve(TauTime::WithDt, ved, true, false)?,
         ),
-        ("conservative_form", solve(TauTime::WithDt, ved, true)?),
-        ("tau_without_dt", solve(TauTime::WithoutDt, ved, false)?),
+        (
+            "tau_at_element_centre",
+            solve(TauTime::WithDt, ved, false, true)?,
+        ),
+        (
+            "all_three_as_fourc",
+            solve(TauTime::WithDt, rov, true, true)?,
+        ),
+        (
+            "tau_without_dt",
+            solve(TauTime::WithoutDt, ved, false, false)?,
+        ),
     ];
     let fluid_expected = [
         Expected {
