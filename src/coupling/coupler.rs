@@ -144,7 +144,16 @@ impl CoupledBeam {
             }
         })?;
         let t2 = Instant::now();
-        let ip = integration_points(mesh, &lines.curves, &seg, &params.project).map_err(|source| {
+        let (seg, project) = if params.project.unsegmented {
+            let one = ProjectParams {
+                n_gauss: 1,
+                ..params.project
+            };
+            (seg.unsegmented(params.project.n_gauss), one)
+        } else {
+            (seg, params.project)
+        };
+        let ip = integration_points(mesh, &lines.curves, &seg, &project).map_err(|source| {
             CouplingError::Project {
                 beam: b.name.clone(),
                 source,

@@ -46,6 +46,10 @@ pub struct ProjectParams {
     /// Newton parameters of the projection (its `inside_tol` decides
     /// whether a point counts as inside; default 1e-8).
     pub inverse: InverseParams,
+    /// The rule over whole elements, not per segment (4C's
+    /// `gauss_point_projection`; [`super::segment::Segmentation::unsegmented`]).
+    /// Default false.
+    pub unsegmented: bool,
 }
 
 impl Default for ProjectParams {
@@ -53,6 +57,7 @@ impl Default for ProjectParams {
         ProjectParams {
             n_gauss: 6,
             inverse: InverseParams::default(),
+            unsegmented: false,
         }
     }
 }

@@ -158,6 +158,43 @@ impl Segmentation {
     pub fn total_uncovered_length(&self) -> f64 {
         self.uncovered_length.iter().sum()
     }
+
+    /// 4C's `gauss_point_projection` without segmentation at cell faces:
+    /// the `n`-point rule over each element's covered range (its first
+    /// segment's start to its last's end), each point given to the cell of
+    /// the segment it falls in, as one-point pseudo-segments [eta_i -
+    /// w_i / 2, eta_i + w_i / 2] whose midpoint rule is that point and
+    /// weight. Inexact where the fluid field has a kink inside the range
+    /// (a cell face): the comparison with 4C's tests that use it.
+    pub fn unsegmented(&self, n: usize) -> Segmentation {
+        let rule = super::geometry::GaussRule::legendre(n);
+        let mut segments = Vec::new();
+        let mut offsets = vec![0];
+        for e in 0..self.n_elements() {
+            let segs = self.of_element(e);
+            if let (Some(first), Some(last)) = (segs.first(), segs.last()) {
+                for (eta, w) in rule.on(first.eta_a, last.eta_b) {
+                    let owner = segs
+                        .iter()
+                        .find(|s| eta >= s.eta_a && eta <= s.eta_b)
+                        .unwrap_or(if eta < first.eta_a { first } else { last });
+                    segments.push(Segment {
+                        beam_element: owner.beam_element,
+                        cell: owner.cell,
+                        eta_a: eta - 0.5 * w,
+                        eta_b: eta + 0.5 * w,
+                        shared_with: owner.shared_with.clone(),
+                    });
+                }
+            }
+            offsets.push(segments.len());
+        }
+        Segmentation {
+            segments,
+            offsets,
+            uncovered_length: self.uncovered_length.clone(),
+        }
+    }
 }
 
 /// Reusable buffers of [`segment_element`].

@@ -89,6 +89,8 @@ struct Setup<'a> {
     /// The conservative convective form (4C's obstacle tests ask for
     /// `CONVFORM conservative`; a probe of `4c-twoway-obstacle`).
     conservative: bool,
+    /// 4C's unsegmented Gauss-point projection (`4c-twoway-obstacle`).
+    unsegmented: bool,
     beams: &'a str,
     steps: usize,
     dt: f64,
@@ -158,6 +160,7 @@ fn run(setup: Setup<'_>) -> anyhow::Result<Outcome> {
     let params = CouplerParams {
         project: ProjectParams {
             n_gauss: config.gauss_points,
+            unsegmented: setup.unsegmented,
             ..Default::default()
         },
         ..Default::default()
@@ -260,6 +263,7 @@ pub fn fourc_fluid_obstacle() -> anyhow::Result<Report> {
             theta: 1.0,
             stabilisation: Stabilisation::default(),
             conservative: false,
+            unsegmented: false,
             beams: &beams,
             steps: 2,
             dt: 1e-3,
@@ -317,30 +321,32 @@ const TWOWAY_BEAMS: &str = "beams { beam { element TF; geometry { type line; sta
 /// PSPG/grad-div (`CHARELELENGTH_PC root_of_volume`), tau evaluated at the
 /// element centre, and the conservative convective form; fbi uses a tau of
 /// the same family with the volume-equivalent diameter at every Gauss
-/// point and the convective form. Against 4C's values fbi is 1.7e-4 off
-/// (relative) in u_x at the tip node and 8.5e-7 in the tip's x
-/// displacement. Four runs probe the known fluid differences (in the
-/// detail): 4C's element length, the conservative form, tau at the element
-/// centre, and all three together each move u_x by less than 3e-6
-/// relative (at dt = 1e-3 tau_M is about theta dt, h cancels); only fbi's
-/// other tau variant (without dt) moves it, by 1.7e-1. The stabilisation
-/// details are therefore not the cause. The prime suspect is the coupling
-/// integral: this 4C test sets `GEOMETRY_PAIR_STRATEGY
-/// gauss_point_projection_boundary_segmentation` (the Gauss points of each
-/// whole beam element projected into the cells, segmented only at the
-/// domain boundary), fbi segments every element at the cell faces (the
-/// beam element over y in [-0.3, -0.2] crosses the face y = -0.25, where
-/// 4C's rule is inexact); 4C's fluid-obstacle test uses segmentation and
-/// matches to its tolerance. fbi has no unsegmented rule to run it with.
-/// The checks are stated relative tolerances: 1e-3 on u_x and the x
-/// displacement, 5e-2 on the small cross-stream components (u_y ~ 1e-7,
-/// 2.5 % off; y displacement 7e-10, 0.1 % off), 4C's own on z (zero by
-/// symmetry in both).
+/// point and the convective form. The coupling integral differs too: this
+/// 4C test sets `GEOMETRY_PAIR_STRATEGY
+/// gauss_point_projection_boundary_segmentation` (the Gauss points of
+/// each whole beam element projected into the cells, no segmentation at
+/// cell faces), which fbi runs as `ProjectParams::unsegmented`; segmenting
+/// at the faces (fbi's default) is exact where 4C's rule is not (the beam
+/// element over y in [-0.3, -0.2] crosses the face y = -0.25).
+/// Measured: with 4C's rule fbi is 1.7e-6 off (relative) in u_x at the tip
+/// node and 2.1e-5 in the tip's x displacement; segmented, 1.7e-4 and
+/// 8.5e-7. The run that isolates the cause is the segmented one: the rule
+/// accounts for 99 % of the u_x difference. Probes of the stabilisation
+/// (4C's element length, the conservative form, tau at the element centre,
+/// all together) move u_x by less than 3e-6 relative, the gen-alpha force
+/// weighting moves the beam 8 % away (in the detail). What remains (1.7e-6
+/// in u_x, 2.1e-5 in the displacement) is not isolated. The checks are
+/// stated relative tolerances: 1e-5 on u_x, 1e-4 on the x displacement,
+/// 5e-2 on the small cross-stream components (u_y ~ 1e-7, 3 % off; y
+/// displacement 7e-10, 0.1 % off), 4C's own on z (zero by symmetry in
+/// both), and the segmented run at least 30x further off in u_x.
 pub fn fourc_twoway_obstacle() -> anyhow::Result<Report> {
     let solve = |tau_time,
                  length,
                  conservative,
-                 tau_at_centre|
+                 tau_at_centre,
+                 unsegmented,
+                 beams: &str|
      -> anyhow::Result<(Outcome, Vector3<f64>, Vector3<f64>)> {
         let (mesh, bcs) = obstacle_channel();
         let out = run(Setup {
@@ -354,7 +360,8 @@ pub fn fourc_twoway_obstacle() -> anyhow::Result<Report> {
                 ..Default::default()
             },
             conservative,
-            beams: TWOWAY_BEAMS,
+            unsegmented,
+            beams,
             steps: 2,
             dt: 1e-3,
         })?;
@@ -364,24 +371,46 @@ pub fn fourc_twoway_obstacle() -> anyhow::Result<Report> {
     };
     let ved = ElementLength::VolumeEquivalentDiameter;
     let rov = ElementLength::RootOfVolume;
-    let (out, u, d) = solve(TauTime::WithDt, ved, false, false)?;
+    let genalpha = TWOWAY_BEAMS.replace(
+        "tolerance 1e-11;",
+        "tolerance 1e-11; beamForceWeighting genAlpha;",
+    );
+    let b = TWOWAY_BEAMS;
+    // 4C's input: GEOMETRY_PAIR_STRATEGY gauss_point_projection_boundary_segmentation.
+    let (out, u, d) = solve(TauTime::WithDt, ved, false, false, true, b)?;
+    let (_, u_seg, _) = solve(TauTime::WithDt, ved, false, false, false, b)?;
     let probes = [
-        ("root_of_volume", solve(TauTime::WithDt, rov, false, false)?),
+        (
+            "segmented_at_cell_faces",
+            solve(TauTime::WithDt, ved, false, false, false, b)?,
+        ),
+        (
+            "root_of_volume",
+            solve(TauTime::WithDt, rov, false, false, false, b)?,
+        ),
         (
             "conservative_form",
-            solve(TauTime::WithDt, ved, true, false)?,
+            solve(TauTime::WithDt, ved, true, false, false, b)?,
         ),
         (
             "tau_at_element_centre",
-            solve(TauTime::WithDt, ved, false, true)?,
+            solve(TauTime::WithDt, ved, false, true, false, b)?,
         ),
         (
             "all_three_as_fourc",
-            solve(TauTime::WithDt, rov, true, true)?,
+            solve(TauTime::WithDt, rov, true, true, false, b)?,
+        ),
+        (
+            "all_as_fourc",
+            solve(TauTime::WithDt, rov, true, true, true, b)?,
+        ),
+        (
+            "unsegmented_genalpha_force",
+            solve(TauTime::WithDt, ved, false, false, true, &genalpha)?,
         ),
         (
             "tau_without_dt",
-            solve(TauTime::WithoutDt, ved, false, false)?,
+            solve(TauTime::WithoutDt, ved, false, false, false, b)?,
         ),
     ];
     let fluid_expected = [
@@ -422,10 +451,15 @@ pub fn fourc_twoway_obstacle() -> anyhow::Result<Report> {
     let beam_rows = compare("beam tip node 331 (0, 0, 0)", d, &beam_expected);
     let mut r = Report::new("4c-twoway-obstacle");
     for rows in [&fluid_rows, &beam_rows] {
-        for (c, rel) in rows[..2].iter().zip([1e-3, 5e-2]) {
+        let stated = if std::ptr::eq(rows, &fluid_rows) {
+            [1e-5, 5e-2]
+        } else {
+            [1e-4, 5e-2]
+        };
+        for (c, rel) in rows[..2].iter().zip(stated) {
             r.check(Check::at_most(
                 format!(
-                    "{}: |fbi - 4C| / |4C| (stated tolerance: the stabilisations differ; 4C's own {:e} assumes its)",
+                    "{}: |fbi - 4C| / |4C| (stated tolerance; 4C's own {:e} assumes its stabilisation)",
                     c.quantity, c.tolerance
                 ),
                 c.difference / c.fourc.abs(),
@@ -434,6 +468,15 @@ pub fn fourc_twoway_obstacle() -> anyhow::Result<Report> {
         }
         check_all(&mut r, &rows[2..], 1.0, "");
     }
+    // The run that isolates the cause: segmenting at the cell faces (fbi's
+    // default) instead of 4C's whole-element Gauss points moves u_x from
+    // 4C by a factor of about 100.
+    let seg_off = (u_seg.x - fluid_expected[0].value).abs();
+    r.check(Check::at_least(
+        "u_x: |fbi segmented - 4C| / |fbi unsegmented - 4C| (the coupling rule is the cause)",
+        seg_off / fluid_rows[0].difference,
+        30.0,
+    ));
     r.detail(
         "results",
         fluid_rows.iter().chain(&beam_rows).collect::<Vec<_>>(),
@@ -472,6 +515,7 @@ fn solidcoupling_setup() -> Setup<'static> {
         theta: 0.5,
         stabilisation: Stabilisation::default(),
         conservative: false,
+        unsegmented: false,
         // 4C's MAT_BeamReissnerElastHyper: E = 1e8, nu = 0, rho = 0.1,
         // A = 0.12566 (r = 0.2), I = 1.2566e-3, J = 2.5133e-3, shear
         // correction 0.75; no supports. Penalty 0.1, one-way "solid".
