@@ -390,14 +390,17 @@ pub(crate) fn element_kernel_with(
     let sigma_tau = p.sigma_tau();
     let (rho, mu, th) = (p.rho, p.mu, p.theta);
     let rdt = rho * p.inv_dt;
-    // The element centre's velocity (N_l = 1/8 there) for tau_at_centre.
-    let mut u_centre = [0.0; 3];
-    for l in 0..8 {
-        for i in 0..3 {
-            u_centre[i] += 0.125 * e.q[l][i];
+    // The element centre's velocity (N_l = 1/8 there) and speed, when tau
+    // is evaluated there.
+    let centre = (p.tau_at_centre && p.convection).then(|| {
+        let mut u = [0.0; 3];
+        for l in 0..8 {
+            for i in 0..3 {
+                u[i] += 0.125 * e.q[l][i];
+            }
         }
-    }
-    let speed_centre = (u_centre[0] * u_centre[0] + u_centre[1] * u_centre[1] + u_centre[2] * u_centre[2]).sqrt();
+        (u, (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt())
+    });
     for g in 0..8 {
         let n = shape[g];
         let dx = &geo.dx[g];
@@ -429,10 +432,9 @@ pub(crate) fn element_kernel_with(
         let cv = if p.convection { 1.0 } else { 0.0 };
         let newton = p.newton && p.convection;
         // The speed tau sees, its velocity and d u_tau / d u_b (N_b(x_g) or 1/8).
-        let (speed_tau, u_tau, n_tau) = if p.tau_at_centre && p.convection {
-            (speed_centre, u_centre, [0.125; 8])
-        } else {
-            (speed, u, n)
+        let (speed_tau, u_tau, n_tau) = match centre {
+            Some((u_c, speed_c)) => (speed_c, u_c, [0.125; 8]),
+            None => (speed, u, n),
         };
         let (tau_m, tau_c) = tau(rho, mu, sigma_tau, h, speed_tau);
         let tau_m_supg = if p.supg { tau_m } else { 0.0 };
@@ -443,17 +445,18 @@ pub(crate) fn element_kernel_with(
         // Galerkin "mass + convection + force" part and strong residual.
         let mut gal = [0.0; 3];
         let mut rm = [0.0; 3];
+        let div = gu[0][0] + gu[1][1] + gu[2][2];
+        let div_o = guo[0][0] + guo[1][1] + guo[2][2];
         for i in 0..3 {
             let mut conv = cv * rho * (gu[i][0] * u[0] + gu[i][1] * u[1] + gu[i][2] * u[2]);
             let mut conv_o = cv * rho * (guo[i][0] * uo[0] + guo[i][1] * uo[1] + guo[i][2] * uo[2]);
             if p.conservative {
-                conv += cv * rho * u[i] * (gu[0][0] + gu[1][1] + gu[2][2]);
-                conv_o += cv * rho * uo[i] * (guo[0][0] + guo[1][1] + guo[2][2]);
+                conv += cv * rho * u[i] * div;
+                conv_o += cv * rho * uo[i] * div_o;
             }
             gal[i] = rdt * (u[i] - uo[i]) + th * (conv - f[i]) + (1.0 - th) * (conv_o - fo[i]);
             rm[i] = gal[i] + gp[i];
         }
-        let div = gu[0][0] + gu[1][1] + gu[2][2];
         let mut adv = [0.0; 8];
         for l in 0..8 {
             adv[l] = cv * (u[0] * dx[l][0] + u[1] * dx[l][1] + u[2] * dx[l][2]);
@@ -671,8 +674,8 @@ mod tests {
                 newton: true,
                 convection: true,
                 h_factor: 1.0,
-            conservative: false,
-            tau_at_centre: false,
+                conservative: false,
+                tau_at_centre: false,
             };
             let mut r = [0.0; 32];
             element_kernel(&p, &e, &mut r, None);
@@ -721,10 +724,6 @@ mod tests {
         }
     }
 
-    /// The conservative convective form: its Jacobian matches the
-    /// difference quotients too, and its residual differs from the
-    /// convective form's by rho u div u only (zero for a divergence-free
-    /// linear field).
     /// tau from the element centre's velocity: the Jacobian (with d tau /
     /// d u_b through the centre) matches the difference quotients.
     #[test]
@@ -740,6 +739,10 @@ mod tests {
         }
     }
 
+    /// The conservative convective form: its Jacobian matches the
+    /// difference quotients too, and its residual differs from the
+    /// convective form's by rho u div u only (zero for a divergence-free
+    /// linear field).
     #[test]
     fn conservative_form_jacobian_and_residual() {
         let p = KernelParams {

@@ -40,6 +40,12 @@ impl LaneData {
     }
 }
 
+/// Whether the lanes compute the residual of `p`: the convective form with
+/// tau at the Gauss points only (other options take the scalar kernel).
+pub(crate) fn handles(p: &KernelParams) -> bool {
+    !p.conservative && !p.tau_at_centre
+}
+
 /// Adds the element residuals of the lanes' cells to `r[dof][lane]`.
 pub(crate) fn residual_lanes(
     p: &KernelParams,

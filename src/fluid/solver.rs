@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use super::bc::FluidBcs;
 use super::element::{element_kernel_with, gauss_points, ElementData, ElementLength, Geometry, KernelParams, TauTime};
-use super::lanes::{residual_lanes, LaneData, LANES};
+use super::lanes::{self, residual_lanes, LaneData, LANES};
 use super::linear::{BlockPreconditioner, LinearSolver, LinearSolverKind, LinearStats};
 use super::sparse::{Pattern, SharedMut, NDOF};
 use super::FluidError;
@@ -1337,10 +1337,9 @@ impl FluidSolver {
                 f_old,
             }
         };
-        if !jacobian && !kp.conservative && !kp.tau_at_centre {
+        if !jacobian && lanes::handles(kp) {
             // The residual alone: LANES cells per kernel call (bit-identical
-            // to the scalar kernel, see `lanes`; the lanes have the
-            // convective form and tau at the Gauss points only).
+            // to the scalar kernel, see `lanes`).
             for colour in &pat.colours {
                 colour.par_chunks(LANES).for_each(|group| {
                     let mut d = LaneData::zero();
