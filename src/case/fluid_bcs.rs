@@ -11,46 +11,67 @@ use crate::mesh::HexMesh;
 
 use super::entries::at;
 
+/// A time directory's `U` and `p`, read once, their lengths checked against
+/// the mesh: a nonuniform internalField or patch value written for another
+/// mesh is an error, not a silent misread.
+struct Fields {
+    u: VolField<[f64; 3]>,
+    p: VolField<f64>,
+}
+
+impl Fields {
+    fn read(time_dir: &Path, mesh: &HexMesh) -> Result<Fields, FoamError> {
+        let u: VolField<[f64; 3]> = read_vol_field(time_dir.join("U"))?;
+        let p: VolField<f64> = read_vol_field(time_dir.join("p"))?;
+        let sizes: Vec<(&str, usize)> = mesh.patches.iter().map(|p| (p.name.as_str(), p.faces.len())).collect();
+        u.check_sizes(mesh.n_cells(), &sizes)?;
+        p.check_sizes(mesh.n_cells(), &sizes)?;
+        Ok(Fields { u, p })
+    }
+
+    /// Every mesh patch's condition. OpenFOAM's kinematic pressure is
+    /// multiplied by `rho`.
+    fn bcs(&self, mesh: &HexMesh, rho: f64) -> Result<FluidBcs, FoamError> {
+        let (u, p) = (&self.u, &self.p);
+        let mut bcs = FluidBcs::default();
+        for patch in &mesh.patches {
+            let missing = |file: &Path, span| at(file, span, &key(&patch.name), "no entry for this mesh patch");
+            let pu = u.patch(&patch.name).ok_or_else(|| missing(&u.file, u.boundary_span))?;
+            let pp = p.patch(&patch.name).ok_or_else(|| missing(&p.file, p.boundary_span))?;
+            bcs = bcs.with(&patch.name, map_patch(&u.file, &p.file, pu, pp, rho)?);
+        }
+        Ok(bcs)
+    }
+
+    /// The initial state from the `internalField`s, as the native solver's
+    /// unknowns (u, v, w, p per node). Uniform values hold at every node,
+    /// boundary nodes included: the first step then starts from this field
+    /// as given, and its explicit half (theta < 1) is evaluated with it. A
+    /// per-cell (`nonuniform`) field is averaged onto each node over the
+    /// cells that share it. The kinematic pressure is multiplied by `rho`.
+    fn initial_state(&self, mesh: &HexMesh, rho: f64) -> Vec<f64> {
+        let nodal_u = cell_to_node(mesh, &self.u.internal);
+        let nodal_p = cell_to_node(mesh, &self.p.internal);
+        let mut dofs = vec![0.0; 4 * mesh.n_points()];
+        for n in 0..mesh.n_points() {
+            dofs[4 * n..4 * n + 3].copy_from_slice(&nodal_u[n]);
+            dofs[4 * n + 3] = rho * nodal_p[n];
+        }
+        dofs
+    }
+}
+
 /// Reads `<time_dir>/U` and `<time_dir>/p` and maps every mesh patch.
 /// OpenFOAM's kinematic pressure is multiplied by `rho`.
 pub fn read_fluid_bcs(time_dir: &Path, mesh: &HexMesh, rho: f64) -> Result<FluidBcs, FoamError> {
-    let u: VolField<[f64; 3]> = read_vol_field(time_dir.join("U"))?;
-    let p: VolField<f64> = read_vol_field(time_dir.join("p"))?;
-    // Field lengths against the mesh: a nonuniform internalField or patch
-    // value written for another mesh is an error, not a silent misread.
-    let sizes: Vec<(&str, usize)> = mesh.patches.iter().map(|p| (p.name.as_str(), p.faces.len())).collect();
-    u.check_sizes(mesh.n_cells(), &sizes)?;
-    p.check_sizes(mesh.n_cells(), &sizes)?;
-    let mut bcs = FluidBcs::default();
-    for patch in &mesh.patches {
-        let missing = |file: &Path, span| at(file, span, &key(&patch.name), "no entry for this mesh patch");
-        let pu = u.patch(&patch.name).ok_or_else(|| missing(&u.file, u.boundary_span))?;
-        let pp = p.patch(&patch.name).ok_or_else(|| missing(&p.file, p.boundary_span))?;
-        bcs = bcs.with(&patch.name, map_patch(&u.file, &p.file, pu, pp, rho)?);
-    }
-    Ok(bcs)
+    Fields::read(time_dir, mesh)?.bcs(mesh, rho)
 }
 
-/// The initial state from `<time_dir>/U` and `<time_dir>/p`'s
-/// `internalField`, as the native solver's unknowns (u, v, w, p per node).
-/// Uniform values hold at every node, boundary nodes included: the first
-/// step then starts from this field as given, and its explicit half
-/// (theta < 1) is evaluated with it. A per-cell (`nonuniform`) field is
-/// averaged onto each node over the cells that share it. OpenFOAM's
-/// kinematic pressure is multiplied by `rho`.
-pub fn read_initial_state(time_dir: &Path, mesh: &HexMesh, rho: f64) -> Result<Vec<f64>, FoamError> {
-    let u: VolField<[f64; 3]> = read_vol_field(time_dir.join("U"))?;
-    let p: VolField<f64> = read_vol_field(time_dir.join("p"))?;
-    u.check_sizes(mesh.n_cells(), &[])?;
-    p.check_sizes(mesh.n_cells(), &[])?;
-    let nodal_u = cell_to_node(mesh, &u.internal);
-    let nodal_p = cell_to_node(mesh, &p.internal);
-    let mut dofs = vec![0.0; 4 * mesh.n_points()];
-    for n in 0..mesh.n_points() {
-        dofs[4 * n..4 * n + 3].copy_from_slice(&nodal_u[n]);
-        dofs[4 * n + 3] = rho * nodal_p[n];
-    }
-    Ok(dofs)
+/// [`read_fluid_bcs`] and the initial state from the same files, read once
+/// ([`Fields::initial_state`]: the `internalField`s as nodal unknowns).
+pub fn read_fluid_start(time_dir: &Path, mesh: &HexMesh, rho: f64) -> Result<(FluidBcs, Vec<f64>), FoamError> {
+    let fields = Fields::read(time_dir, mesh)?;
+    Ok((fields.bcs(mesh, rho)?, fields.initial_state(mesh, rho)))
 }
 
 /// Cell values onto the nodes: a uniform value everywhere, per-cell values

@@ -11,4 +11,4 @@ pub mod fluid_bcs;
 
 pub use beams::{read_beam_case, read_beam_properties, BeamCase};
 pub use control::{read_theta, AdaptiveControl, Control, Transport, WriteControl};
-pub use fluid_bcs::{read_fluid_bcs, read_initial_state};
+pub use fluid_bcs::{read_fluid_bcs, read_fluid_start};

@@ -17,7 +17,7 @@ use anyhow::Context;
 
 use crate::beam::config::{Analysis, BeamModel};
 use crate::case::beams::{BeamCase, BeamOutputConfig, FluidKind};
-use crate::case::{read_beam_case, read_fluid_bcs, read_initial_state, read_theta, Control, Transport};
+use crate::case::{read_beam_case, read_fluid_start, read_theta, Control, Transport};
 use crate::coupling::config::CouplingConfig;
 use crate::coupling::{Coupler, CouplerParams, CouplingStepper, ProjectParams};
 use crate::fluid::{FluidParams, FluidSolver};
@@ -135,7 +135,7 @@ pub fn build_fluid(
     let theta = read_theta(case)?;
     let transport = Transport::read(case)?;
     let start_dir = time_dir(case, control.start_time)?;
-    let bcs = read_fluid_bcs(&start_dir, &mesh, transport.rho)?;
+    let (bcs, initial) = read_fluid_start(&start_dir, &mesh, transport.rho)?;
     let mut params = FluidParams {
         rho: transport.rho,
         mu: transport.mu(),
@@ -144,7 +144,6 @@ pub fn build_fluid(
         ..Default::default()
     };
     crate::fluid::NativeFluidSettings::read(case)?.apply(&mut params);
-    let initial = read_initial_state(&start_dir, &mesh, transport.rho)?;
     let mut solver = FluidSolver::new(mesh, params, bcs)?;
     let mut st = solver.state().clone();
     st.time = control.start_time;
