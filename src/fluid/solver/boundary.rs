@@ -104,6 +104,15 @@ impl Boundary {
         })
     }
 
+    /// The rows of the fixed components of the partially fixed nodes.
+    fn partial_rows(&self) -> impl Iterator<Item = usize> + '_ {
+        self.partial.iter().flat_map(|p| {
+            (0..3)
+                .filter(|&i| p.comps[i].is_some())
+                .map(move |i| 4 * p.node + i)
+        })
+    }
+
     /// Per node: whether its whole velocity is Dirichlet data.
     pub(super) fn dirichlet(&self) -> &[bool] {
         &self.dirichlet
@@ -186,12 +195,8 @@ impl Boundary {
                 residual[4 * n + i] = 0.0;
             }
         }
-        for p in &self.partial {
-            for (i, c) in p.comps.iter().enumerate() {
-                if c.is_some() {
-                    residual[4 * p.node + i] = 0.0;
-                }
-            }
+        for r in self.partial_rows() {
+            residual[r] = 0.0;
         }
         for s in &self.slip {
             let n = s.node;
@@ -223,12 +228,8 @@ impl Boundary {
                 set_identity_row(values, diag, 4 * n + i);
             }
         }
-        for p in &self.partial {
-            for (i, c) in p.comps.iter().enumerate() {
-                if c.is_some() {
-                    set_identity_row(values, diag, 4 * p.node + i);
-                }
-            }
+        for r in self.partial_rows() {
+            set_identity_row(values, diag, r);
         }
         let mut rows: [Vec<f64>; 3] = Default::default();
         for s in &self.slip {
