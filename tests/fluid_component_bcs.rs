@@ -5,25 +5,10 @@
 
 mod common;
 
-use fbi::fluid::{FluidBcs, FluidError, FluidParams, FluidSolver, NewtonParams, VelocityBc};
+use fbi::fluid::{FluidBcs, FluidError, FluidParams, FluidSolver, VelocityBc};
 use fbi::mesh::HexMesh;
 use nalgebra::Vector3;
 use std::sync::Arc;
-
-fn tight(theta: f64) -> FluidParams {
-    FluidParams {
-        rho: 1.0,
-        mu: 0.004,
-        theta,
-        newton: NewtonParams {
-            rtol: 1e-12,
-            atol: 1e-14,
-            step_tol: 0.0,
-            ..Default::default()
-        },
-        ..Default::default()
-    }
-}
 
 /// 4C's channel walls (`fbi_fluid_obstacle`): v and w fixed to 0, u free.
 fn walls_fix_v_w() -> VelocityBc {
@@ -52,7 +37,7 @@ fn walls_fixing_v_and_w_keep_a_uniform_stream_uniform() {
             for p in ["ymin", "ymax", "zmin", "zmax"] {
                 bcs = bcs.with(p, wall.clone());
             }
-            let mut s = FluidSolver::new(mesh.clone(), tight(theta), bcs).unwrap();
+            let mut s = FluidSolver::new(mesh.clone(), common::tight_fluid(theta), bcs).unwrap();
             for _ in 0..3 {
                 s.step(0.01).unwrap();
                 let dev = max_deviation(&s, Vector3::new(1.0, 0.0, 0.0));
@@ -101,7 +86,7 @@ fn couette_flow_under_a_lid_that_fixes_two_components() {
     // not depend on mu.
     let params = FluidParams {
         mu: 1.0,
-        ..tight(1.0)
+        ..common::tight_fluid(1.0)
     };
     let mut s = FluidSolver::new(mesh.clone(), params, bcs).unwrap();
     s.solve_steady(&mut fbi::fluid::NoCoupling).unwrap();
@@ -140,7 +125,7 @@ fn components_meet_slip_walls_by_the_documented_rule() {
             .with("zmax", VelocityBc::Slip)
     };
     let mesh = HexMesh::structured_box([4, 2, 2], [0.0; 3], [2.0, 1.0, 1.0]);
-    let mut s = FluidSolver::new(mesh.clone(), tight(0.5), bcs(walls_fix_v_w())).unwrap();
+    let mut s = FluidSolver::new(mesh.clone(), common::tight_fluid(0.5), bcs(walls_fix_v_w())).unwrap();
     s.step(0.01).unwrap();
     let dev = max_deviation(&s, Vector3::new(1.0, 0.0, 0.0));
     assert!(dev < 1e-11, "{dev:e}");
@@ -148,7 +133,7 @@ fn components_meet_slip_walls_by_the_documented_rule() {
     for x in &mut tilted.points {
         x.z += 0.3 * x.y;
     }
-    match FluidSolver::new(tilted, tight(0.5), bcs(walls_fix_v_w())) {
+    match FluidSolver::new(tilted, common::tight_fluid(0.5), bcs(walls_fix_v_w())) {
         Err(FluidError::UnsupportedBc { patch, reason }) => {
             assert!(
                 patch.starts_with('z') && reason.contains("'ymin'") || reason.contains("'ymax'"),

@@ -12,7 +12,7 @@
 mod common;
 
 use common::{copy_case, fbi_run_ok, set_cells, set_control, MonitorCsv};
-use fbi::fluid::{FluidBcs, FluidParams, FluidSolver, NewtonParams, VelocityBc};
+use fbi::fluid::{FluidBcs, FluidSolver, VelocityBc};
 use fbi::mesh::HexMesh;
 use nalgebra::Vector3;
 use std::path::Path;
@@ -23,19 +23,7 @@ fn solver(theta: f64) -> FluidSolver {
     for p in ["xmin", "ymin", "ymax", "zmin", "zmax"] {
         bcs = bcs.with(p, VelocityBc::constant([1.0, 0.0, 0.0]));
     }
-    let params = FluidParams {
-        rho: 1.0,
-        mu: 0.004,
-        theta,
-        newton: NewtonParams {
-            rtol: 1e-12,
-            atol: 1e-14,
-            step_tol: 0.0,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    FluidSolver::new(mesh, params, bcs).unwrap()
+    FluidSolver::new(mesh, common::tight_fluid(theta), bcs).unwrap()
 }
 
 fn deviation(s: &FluidSolver) -> f64 {

@@ -422,3 +422,20 @@ pub fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
     buf.truncate(info.buffer_size());
     (info.width, info.height, buf)
 }
+
+/// Fluid parameters of the exact-solution tests: rho 1, mu 0.004, theta as
+/// given, Newton to 1e-12 relative / 1e-14 absolute with no step test.
+pub fn tight_fluid(theta: f64) -> fbi::fluid::FluidParams {
+    fbi::fluid::FluidParams {
+        rho: 1.0,
+        mu: 0.004,
+        theta,
+        newton: fbi::fluid::NewtonParams {
+            rtol: 1e-12,
+            atol: 1e-14,
+            step_tol: 0.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
